@@ -1,0 +1,1 @@
+"""Analysis checks (installed as ``fahvctl.analysis``): gain selection, exponents, trims."""

@@ -1,0 +1,1 @@
+"""Controller designs (installed as ``fahvctl.designs``) and their TOML design files."""

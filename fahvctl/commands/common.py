@@ -1,0 +1,46 @@
+"""Argument helpers shared by subcommands."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+
+from fahvctl.parameters import VehicleParameters, load_parameters
+
+__all__ = ["add_model_argument", "model_from_args", "print_json", "finite_float"]
+
+
+def add_model_argument(parser, default: str = "flexible") -> None:
+    """Add ``--model NAME|PATH``."""
+    parser.add_argument(
+        "--model",
+        default=default,
+        metavar="NAME|PATH",
+        help=f"parameter set: a built-in name or a TOML path (default: {default})",
+    )
+
+
+def model_from_args(args) -> VehicleParameters:
+    """Load the parameter set named by ``--model``."""
+    return load_parameters(args.model)
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite float."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise ValueError(f"must be finite: {text!r}")
+    return value
+
+
+finite_float.__name__ = "number"
+
+
+def print_json(obj) -> None:
+    """Print JSON to stdout (sorted keys, indented)."""
+    json.dump(obj, sys.stdout, indent=2, sort_keys=True)
+    sys.stdout.write("\n")

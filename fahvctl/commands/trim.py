@@ -1,0 +1,54 @@
+"""``fahvctl trim``: trim at a flight condition."""
+
+from __future__ import annotations
+
+import math
+
+from fahvctl.commands.common import add_model_argument, finite_float, model_from_args, print_json
+from fahvctl.trim import trim
+
+
+def register(sub) -> None:
+    """Add the ``trim`` subcommand."""
+    p = sub.add_parser("trim", help="trim at a flight condition")
+    p.add_argument("--velocity", type=finite_float, required=True, help="airspeed [ft/s]")
+    p.add_argument("--altitude", type=finite_float, required=True, help="altitude [ft]")
+    p.add_argument("--gamma-deg", type=finite_float, default=0.0, help="flight-path angle [deg]")
+    add_model_argument(p)
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=run)
+
+
+def format_trim(tp) -> str:
+    """Human-readable trim summary."""
+    d = tp.as_dict()
+    lines = [
+        f"model        {tp.params.label()}",
+        f"condition    V = {tp.velocity:.1f} ft/s (Mach {tp.mach:.2f} at the 85 kft speed of"
+        f" sound), h = {tp.altitude:.0f} ft, gamma = {d['gamma_deg']:.3f} deg",
+        f"alpha        {d['alpha_deg']:9.4f} deg   within fit range: {tp.within_limits['alpha']}",
+        f"delta_e      {d['delta_e_deg']:9.4f} deg   within limits: {tp.within_limits['delta_e']}",
+        f"delta_c      {d['delta_c_deg']:9.4f} deg",
+        f"Phi          {d['phi']:9.4f}       within limits: {tp.within_limits['Phi']}",
+        "eta          " + ", ".join(f"{v:.5f}" for v in d["eta"]),
+        f"qbar         {d['dynamic_pressure']:9.2f} lbf/ft^2",
+        f"residual     {tp.residual_norm:.2e} (scaled)",
+        f"status       {'OK' if tp.success else 'FAILED'}: {tp.message}",
+    ]
+    return "\n".join(lines)
+
+
+def run(args) -> int:
+    """Trim, print, and exit 1 if the trim failed."""
+    params = model_from_args(args)
+    tp = trim(args.velocity, args.altitude, math.radians(args.gamma_deg), params)
+    if args.json:
+        print_json(tp.as_dict())
+    else:
+        print(format_trim(tp))
+    if not tp.success:
+        import sys
+
+        print(f"fahvctl trim: {tp.message}", file=sys.stderr)
+        return 1
+    return 0

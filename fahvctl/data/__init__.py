@@ -1,0 +1,1 @@
+"""Parameter sets shipped with fahvctl (TOML data files)."""

@@ -1,0 +1,79 @@
+"""The FAHV plant as a python-control :class:`~control.NonlinearIOSystem`.
+
+The wrapper only adapts signatures: dynamics and outputs are the compiled functions of
+:mod:`fahvctl.physics`. The parameter vector travels in a closure, never in python-control's
+shared ``params`` namespace (python-control-notes.md, G1).
+"""
+
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+
+from fahvctl import physics
+from fahvctl.parameters import VehicleParameters, load_parameters
+
+__all__ = ["plant_system", "resolve_parameters"]
+
+
+def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParameters:
+    """Accept a parameter set, a built-in name or a path; ``None`` means ``"flexible"``."""
+    if params is None:
+        return load_parameters("flexible")
+    if isinstance(params, VehicleParameters):
+        return params
+    return load_parameters(params)
+
+
+def plant_system(
+    params: VehicleParameters | str | None = None,
+    *,
+    design: bool = False,
+    name: str = "fahv",
+) -> ct.NonlinearIOSystem:
+    """Build the FAHV plant as a named python-control nonlinear system.
+
+    Parameters
+    ----------
+    params : VehicleParameters or str, optional
+        Parameter set, built-in name or path. Default ``"flexible"``.
+    design : bool, optional
+        Use the design-model flags (no elastic terms in the forces, no elevator or canard in
+        lift and drag), fahv-model.md section 4.
+    name : str, optional
+        System name.
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States :data:`fahvctl.physics.STATE_NAMES`, inputs ``Phi_c``, ``delta_e`` and outputs
+        :data:`fahvctl.physics.OUTPUT_NAMES`.
+
+    Examples
+    --------
+    >>> sys = plant_system("parker2007-rigid")
+    >>> sys.ninputs, sys.nstates, sys.noutputs
+    (2, 13, 16)
+    """
+    p = resolve_parameters(params)
+    if design:
+        p = p.design_model()
+    vec = p.vector
+
+    def updfcn(t, x, u, _params):
+        return physics.rhs(np.asarray(x, dtype=float), np.asarray(u, dtype=float), vec)
+
+    def outfcn(t, x, u, _params):
+        return physics.outputs(np.asarray(x, dtype=float), np.asarray(u, dtype=float), vec)
+
+    sys = ct.nlsys(
+        updfcn,
+        outfcn,
+        states=list(physics.STATE_NAMES),
+        inputs=list(physics.INPUT_NAMES),
+        outputs=list(physics.OUTPUT_NAMES),
+        name=name,
+    )
+    # Provenance travels with the system (not in python-control's params namespace).
+    sys.fahv_parameters = p
+    return sys

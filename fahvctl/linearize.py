@@ -25,6 +25,9 @@ _STATE_SCALE = np.array([100.0, 0.01, 100.0, 0.01, 0.01, 0.1, 1.0, 0.1, 1.0, 0.0
 _INPUT_SCALE = np.array([0.1, 0.01])
 _REL_STEP = 1e-6
 
+MARGINAL_TOLERANCE = 1e-6
+"""|Re(pole)| [rad/s] below which a pole counts as marginal (finite-difference round-off)."""
+
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Mode:
@@ -50,8 +53,13 @@ class Mode:
 
     @property
     def stable(self) -> bool:
-        """True when the real part is negative."""
-        return self.pole.real < 0
+        """True when the real part is negative (beyond round-off)."""
+        return self.pole.real < -MARGINAL_TOLERANCE
+
+    @property
+    def marginal(self) -> bool:
+        """True for a pole on the imaginary axis up to round-off (e.g. the altitude mode)."""
+        return abs(self.pole.real) <= MARGINAL_TOLERANCE
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)

@@ -31,7 +31,7 @@ def format_linear(lm) -> str:
     """Human-readable modal summary."""
     lines = [f"model      {lm.trim_point.params.label()}", "poles:"]
     for m in lm.modes:
-        tag = "" if m.stable else "  UNSTABLE"
+        tag = "" if m.stable else ("  marginal" if m.marginal else "  UNSTABLE")
         lines.append(
             f"  {m.classification:16s} {_fmt(m.pole):>26s}  omega {m.frequency:9.4f} rad/s"
             f"  zeta {m.damping:+.3f}{tag}"

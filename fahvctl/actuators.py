@@ -1,0 +1,383 @@
+"""Actuator and fault blocks, applied to the held commands at each sample.
+
+Per channel (``Phi_c``, ``delta_e``) the commanded value passes, in this order, through
+
+1. saturation to ``[lower, upper]`` (defaults: the parameter set's ``Phi_min``/``Phi_max`` and
+   ``delta_e_min``/``delta_e_max``);
+2. an optional rate limit [units/s], applied between samples (the position moves by at most
+   ``rate * T`` per sample);
+3. a fault (:class:`Fault`), from ``t_fault`` on:
+
+   - ``"none"``: identity (the healthy actuator is the same block with this fault);
+   - ``"loss_of_effectiveness"``: applied = E u (the seed's case: E = 0.7 for t >= 100 s);
+   - ``"stuck"``: locked at the value applied at the first sample with t >= t_fault;
+   - ``"float"``: zero effectiveness, applied = 0;
+   - ``"bias"``: applied = u + b;
+   - ``"ramp"``: time-varying effectiveness, E(t) ramps linearly from 1 at ``t_fault`` to E
+     at ``t_fault + duration``, then stays at E.
+
+The dataclasses compile (:meth:`Actuator.table`) to a fixed ``(2, N_COLUMNS)`` float array that
+the numba engine reads; :func:`actuate` is the one implementation, used by the engine and by
+the continuous python-control block (:func:`actuator_system`).
+
+Faults act on the physical actuators. Applying a fault on the virtual input U of the seed's
+eq. 14 is a later option: :attr:`Fault.location` is the hook (only ``"actuator"`` is
+implemented).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import control as ct
+import numpy as np
+from numba import njit
+
+from fahvctl import physics
+from fahvctl.parameters import VehicleParameters
+
+__all__ = [
+    "FAULT_KINDS",
+    "N_COLUMNS",
+    "Fault",
+    "Channel",
+    "Actuator",
+    "healthy_actuator",
+    "loss_of_effectiveness",
+    "actuate",
+    "actuator_system",
+]
+
+FAULT_KINDS = ("none", "loss_of_effectiveness", "stuck", "float", "bias", "ramp")
+"""Fault kinds, in the order of their integer codes in the compiled table."""
+
+FAULT_LOCATIONS = ("actuator", "virtual_input")
+
+# columns of the compiled table, one row per channel
+COL_LOWER = 0
+COL_UPPER = 1
+COL_RATE = 2
+COL_KIND = 3
+COL_T_FAULT = 4
+COL_LEVEL = 5
+COL_BIAS = 6
+COL_DURATION = 7
+N_COLUMNS = 8
+
+# actuator memory (per channel), kept by the engine between samples
+MEM_POSITION = 0
+MEM_STUCK_VALUE = 1
+MEM_STUCK_SET = 2
+MEM_STARTED = 3
+N_MEMORY = 4
+
+# statistics accumulated by actuate(): seconds saturated, seconds rate-limited (per channel)
+STAT_SATURATED = 0
+STAT_RATE_LIMITED = 2
+N_STATS = 4
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Fault:
+    """A fault on one channel.
+
+    Attributes
+    ----------
+    kind : str
+        One of :data:`FAULT_KINDS`.
+    t_fault : float
+        Onset time [s].
+    effectiveness : float
+        E for ``"loss_of_effectiveness"`` and the final value of ``"ramp"`` [-].
+    bias : float
+        Additive bias for ``"bias"`` [channel units: - or rad].
+    duration : float
+        Ramp duration for ``"ramp"`` [s].
+    location : str
+        ``"actuator"`` (implemented) or ``"virtual_input"`` (the seed's eq. 14 U; a later
+        issue's option, rejected for now).
+    """
+
+    kind: str = "none"
+    t_fault: float = 0.0
+    effectiveness: float = 1.0
+    bias: float = 0.0
+    duration: float = 0.0
+    location: str = "actuator"
+
+    def __post_init__(self):
+        if self.kind not in FAULT_KINDS:
+            raise ValueError(f"fault kind must be one of {FAULT_KINDS}, not {self.kind!r}")
+        if self.location not in FAULT_LOCATIONS:
+            raise ValueError(f"fault location must be one of {FAULT_LOCATIONS}")
+        if self.location != "actuator":
+            raise NotImplementedError(
+                "faults on the virtual input U (seed eq. 14) are not implemented yet"
+            )
+        for label in ("t_fault", "effectiveness", "bias", "duration"):
+            if not math.isfinite(getattr(self, label)):
+                raise ValueError(f"fault {label} must be finite")
+        if self.kind == "ramp" and self.duration <= 0:
+            raise ValueError("a ramp fault needs a positive duration")
+
+    def as_dict(self) -> dict:
+        """JSON-ready description."""
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Channel:
+    """One actuator channel.
+
+    Attributes
+    ----------
+    lower, upper : float
+        Saturation limits [- for Phi_c, rad for delta_e].
+    rate_limit : float
+        Maximum rate [units/s]; ``inf`` for none.
+    fault : Fault
+        The channel's fault (default: none).
+    """
+
+    lower: float
+    upper: float
+    rate_limit: float = math.inf
+    fault: Fault = dataclasses.field(default_factory=Fault)
+
+    def __post_init__(self):
+        if not self.lower <= self.upper:
+            raise ValueError(f"lower limit {self.lower} above upper limit {self.upper}")
+        if not self.rate_limit > 0:
+            raise ValueError("rate_limit must be positive (inf for none)")
+
+    def row(self) -> np.ndarray:
+        """This channel's row of the compiled table."""
+        f = self.fault
+        row = np.zeros(N_COLUMNS)
+        row[COL_LOWER] = self.lower
+        row[COL_UPPER] = self.upper
+        row[COL_RATE] = self.rate_limit
+        row[COL_KIND] = FAULT_KINDS.index(f.kind)
+        row[COL_T_FAULT] = f.t_fault
+        row[COL_LEVEL] = f.effectiveness
+        row[COL_BIAS] = f.bias
+        row[COL_DURATION] = f.duration
+        return row
+
+    def as_dict(self) -> dict:
+        """JSON-ready description (``inf`` written as None)."""
+        return {
+            "lower": self.lower,
+            "upper": self.upper,
+            "rate_limit": None if math.isinf(self.rate_limit) else self.rate_limit,
+            "fault": self.fault.as_dict(),
+        }
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Actuator:
+    """The two-channel actuator and fault block.
+
+    Attributes
+    ----------
+    Phi_c : Channel
+        Fuel-equivalence-ratio channel.
+    delta_e : Channel
+        Elevator channel.
+    """
+
+    Phi_c: Channel  # noqa: N815 - the literature's symbol
+    delta_e: Channel
+
+    @property
+    def channels(self) -> tuple[Channel, Channel]:
+        """``(Phi_c, delta_e)``, in plant-input order."""
+        return (self.Phi_c, self.delta_e)
+
+    def table(self) -> np.ndarray:
+        """The compiled ``(2, N_COLUMNS)`` array read by :func:`actuate`."""
+        return np.ascontiguousarray(np.vstack([c.row() for c in self.channels]))
+
+    @property
+    def stateful(self) -> bool:
+        """True with a rate limit or a stuck fault (not representable as a static block)."""
+        return any(math.isfinite(c.rate_limit) or c.fault.kind == "stuck" for c in self.channels)
+
+    def as_dict(self) -> dict:
+        """JSON-ready description."""
+        pairs = zip(physics.INPUT_NAMES, self.channels, strict=True)
+        return {name: c.as_dict() for name, c in pairs}
+
+
+def healthy_actuator(
+    params: VehicleParameters,
+    *,
+    rate_limits: tuple[float, float] = (math.inf, math.inf),
+) -> Actuator:
+    """Saturation at the parameter set's input limits, no fault.
+
+    Parameters
+    ----------
+    params : VehicleParameters
+        Supplies ``Phi_min``, ``Phi_max``, ``delta_e_min``, ``delta_e_max``.
+    rate_limits : tuple of float, optional
+        Rate limits for ``(Phi_c [1/s], delta_e [rad/s])``; ``inf`` for none.
+
+    Returns
+    -------
+    Actuator
+    """
+    return Actuator(
+        Phi_c=Channel(lower=params["Phi_min"], upper=params["Phi_max"], rate_limit=rate_limits[0]),
+        delta_e=Channel(
+            lower=params["delta_e_min"], upper=params["delta_e_max"], rate_limit=rate_limits[1]
+        ),
+    )
+
+
+def loss_of_effectiveness(
+    params: VehicleParameters,
+    *,
+    effectiveness: tuple[float, float] = (0.7, 0.7),
+    t_fault: float = 100.0,
+) -> Actuator:
+    """The seed's fault case: loss of effectiveness on both channels from ``t_fault`` [s].
+
+    Examples
+    --------
+    >>> from fahvctl import load_parameters
+    >>> act = loss_of_effectiveness(load_parameters("flexible"))
+    >>> act.delta_e.fault.effectiveness, act.delta_e.fault.t_fault
+    (0.7, 100.0)
+    """
+    base = healthy_actuator(params)
+    faults = [
+        Fault(kind="loss_of_effectiveness", t_fault=t_fault, effectiveness=e)
+        for e in effectiveness
+    ]
+    return Actuator(
+        Phi_c=dataclasses.replace(base.Phi_c, fault=faults[0]),
+        delta_e=dataclasses.replace(base.delta_e, fault=faults[1]),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def actuate(table, memory, u_cmd, t, sample_time, out, stats):
+    """Apply saturation, rate limit and fault to the commands held over one sample.
+
+    Parameters
+    ----------
+    table : ndarray, shape (2, N_COLUMNS)
+        From :meth:`Actuator.table`.
+    memory : ndarray, shape (2, N_MEMORY)
+        Per-channel memory (position, stuck value, flags); zeros before the first sample.
+        The engine keeps it between samples; a static evaluation passes fresh zeros.
+    u_cmd : ndarray, shape (2,)
+        Commanded ``(Phi_c, delta_e)``.
+    t : float
+        Sample time [s].
+    sample_time : float
+        Sample period [s] (for the rate limit and the statistics).
+    out : ndarray, shape (2,)
+        Destination: applied inputs.
+    stats : ndarray, shape (N_STATS,)
+        Incremented by ``sample_time`` for each channel saturated / rate-limited.
+    """
+    for i in range(2):
+        lo = table[i, COL_LOWER]
+        hi = table[i, COL_UPPER]
+        u = u_cmd[i]
+        if u > hi:
+            u = hi
+            stats[STAT_SATURATED + i] += sample_time
+        elif u < lo:
+            u = lo
+            stats[STAT_SATURATED + i] += sample_time
+        rate = table[i, COL_RATE]
+        if memory[i, MEM_STARTED] != 0.0 and rate < np.inf:
+            step = rate * sample_time
+            prev = memory[i, MEM_POSITION]
+            if u > prev + step:
+                u = prev + step
+                stats[STAT_RATE_LIMITED + i] += sample_time
+            elif u < prev - step:
+                u = prev - step
+                stats[STAT_RATE_LIMITED + i] += sample_time
+        memory[i, MEM_POSITION] = u
+        memory[i, MEM_STARTED] = 1.0
+        kind = int(table[i, COL_KIND])
+        t_fault = table[i, COL_T_FAULT]
+        if kind == 0 or t < t_fault:
+            out[i] = u
+        elif kind == 1:
+            out[i] = table[i, COL_LEVEL] * u
+        elif kind == 2:
+            if memory[i, MEM_STUCK_SET] == 0.0:
+                memory[i, MEM_STUCK_VALUE] = u
+                memory[i, MEM_STUCK_SET] = 1.0
+            out[i] = memory[i, MEM_STUCK_VALUE]
+        elif kind == 3:
+            out[i] = 0.0
+        elif kind == 4:
+            out[i] = u + table[i, COL_BIAS]
+        else:
+            frac = (t - t_fault) / table[i, COL_DURATION]
+            if frac > 1.0:
+                frac = 1.0
+            out[i] = (1.0 + (table[i, COL_LEVEL] - 1.0) * frac) * u
+
+
+def actuator_system(
+    actuator: Actuator, *, name: str = "actuator", tolerate_rate_limits: bool = False
+) -> ct.NonlinearIOSystem:
+    """The actuator block as a static (continuous-time) python-control system.
+
+    Parameters
+    ----------
+    actuator : Actuator
+        Saturation and faults; evaluated by the same :func:`actuate` as the engine.
+    name : str, optional
+        System name.
+    tolerate_rate_limits : bool, optional
+        Drop rate limits instead of refusing them (a static block has no memory).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        Inputs ``Phi_c_cmd``, ``delta_e_cmd``; outputs ``Phi_c``, ``delta_e``.
+
+    Raises
+    ------
+    ValueError
+        For a stuck fault, or a rate limit unless ``tolerate_rate_limits``: both need the
+        engine's per-sample memory.
+    """
+    if any(c.fault.kind == "stuck" for c in actuator.channels):
+        raise ValueError("a stuck fault needs memory: use the sampled engine")
+    table = actuator.table()
+    if any(math.isfinite(c.rate_limit) for c in actuator.channels):
+        if not tolerate_rate_limits:
+            raise ValueError("a rate limit needs memory: use the sampled engine")
+        table[:, COL_RATE] = np.inf
+
+    def outfcn(t, x, u, _params):
+        out = np.empty(2)
+        actuate(
+            table,
+            np.zeros((2, N_MEMORY)),
+            np.array(u, dtype=float).reshape(-1),
+            float(t),
+            0.0,
+            out,
+            np.zeros(N_STATS),
+        )
+        return out
+
+    return ct.nlsys(
+        None,
+        outfcn,
+        inputs=["Phi_c_cmd", "delta_e_cmd"],
+        outputs=list(physics.INPUT_NAMES),
+        name=name,
+    )

@@ -1,0 +1,280 @@
+"""Reference generators: continuous blocks integrated together with the plant.
+
+A reference generator obeys a contract like the controller's (:mod:`fahvctl.controllers`)::
+
+    ref_deriv(t, w, p)  -> dw/dt
+    ref_output(t, w, p) -> r    (9 entries, fahvctl.controllers.REFERENCE_NAMES)
+
+Both are compiled with :data:`REFERENCE_SIGNATURE` and numba's on-disk cache. The engine
+integrates ``w`` by the same fixed-step RK4 as the plant and samples ``r`` at each control
+instant; :func:`reference_system` wraps the same functions for python-control. New generators
+(a higher-order prefilter, a trajectory table) are a new pair of functions and a factory that
+returns a :class:`Reference`; nothing else changes.
+
+Shipped here: :func:`prefilter_reference`, the seed paper's second-order command prefilter on
+V and h, and :func:`constant_reference` (hold trim).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+
+import control as ct
+import numpy as np
+from numba import njit, types
+
+from fahvctl.controllers import REFERENCE_NAMES, _reduce_frozen
+
+__all__ = [
+    "REFERENCE_SIGNATURE",
+    "REFERENCE_FUNCTION_TYPE",
+    "Reference",
+    "reference_function",
+    "reference_system",
+    "prefilter_reference",
+    "constant_reference",
+]
+
+_VEC = types.float64[::1]
+
+REFERENCE_SIGNATURE = _VEC(types.float64, _VEC, _VEC)
+"""numba signature of ``ref_deriv`` and ``ref_output``: ``float64[::1](t, w, p)``."""
+
+REFERENCE_FUNCTION_TYPE = types.FunctionType(REFERENCE_SIGNATURE)
+"""First-class numba function type the engine loop declares for reference functions."""
+
+
+def reference_function(pyfunc: Callable) -> Callable:
+    """Compile a python function with the reference contract's signature.
+
+    Parameters
+    ----------
+    pyfunc : callable
+        ``pyfunc(t, w, p) -> ndarray``, numba-compatible, defined at module level in a file.
+
+    Returns
+    -------
+    numba dispatcher
+        Compiled eagerly for :data:`REFERENCE_SIGNATURE` with ``cache=True``.
+    """
+    return njit(REFERENCE_SIGNATURE, cache=True, error_model="numpy")(pyfunc)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Reference:
+    """A reference generator.
+
+    Attributes
+    ----------
+    name : str
+        Short name.
+    deriv : numba dispatcher
+        ``deriv(t, w, p) -> dw/dt``.
+    output : numba dispatcher
+        ``output(t, w, p) -> r`` with the 9 entries of ``REFERENCE_NAMES``.
+    params : ndarray
+        Flat read-only parameter vector ``p``.
+    w0 : ndarray
+        Initial generator state (read-only).
+    state_names : tuple of str
+        Names of the generator states.
+    provenance : Mapping
+        JSON-ready description (commands, filter constants).
+    """
+
+    name: str
+    deriv: Callable
+    output: Callable
+    params: np.ndarray
+    w0: np.ndarray
+    state_names: tuple[str, ...]
+    provenance: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self):
+        for label in ("params", "w0"):
+            arr = np.array(getattr(self, label), dtype=float).reshape(-1)
+            if not np.all(np.isfinite(arr)):
+                raise ValueError(f"{self.name}: {label} must be finite")
+            arr.setflags(write=False)
+            object.__setattr__(self, label, arr)
+        object.__setattr__(self, "state_names", tuple(self.state_names))
+        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+        if len(self.state_names) != self.w0.size:
+            raise ValueError(
+                f"{self.name}: {len(self.state_names)} names for {self.w0.size} states"
+            )
+
+    def __reduce__(self):
+        return _reduce_frozen(self)
+
+    def evaluate(self, t: float, w) -> tuple[np.ndarray, np.ndarray]:
+        """``(dw/dt, r)`` at one point, from python."""
+        w = np.array(w, dtype=float).reshape(-1)
+        p = np.array(self.params)
+        return self.deriv(float(t), w, p), self.output(float(t), w, p)
+
+
+def reference_system(reference: Reference, *, name: str | None = None) -> ct.NonlinearIOSystem:
+    """Wrap a reference generator as a python-control system with no inputs.
+
+    Parameters
+    ----------
+    reference : Reference
+        The generator; its compiled functions are called unchanged.
+    name : str, optional
+        System name (default: the reference's name).
+
+    Returns
+    -------
+    control.NonlinearIOSystem
+        States: the generator's state names; outputs: ``REFERENCE_NAMES``; no inputs.
+    """
+    p = np.array(reference.params)
+    deriv = reference.deriv
+    output = reference.output
+
+    def updfcn(t, w, u, _params):
+        return deriv(float(t), np.array(w, dtype=float).reshape(-1), p)
+
+    def outfcn(t, w, u, _params):
+        return output(float(t), np.array(w, dtype=float).reshape(-1), p)
+
+    return ct.nlsys(
+        updfcn,
+        outfcn,
+        states=list(reference.state_names),
+        inputs=0,
+        outputs=list(REFERENCE_NAMES),
+        name=name or reference.name,
+    )
+
+
+# --- second-order prefilter ---------------------------------------------------------------
+# p = [V_c, h_c, omega_f, zeta_f, t_step, V_0, h_0]; w = [V_f, V_f', h_f, h_f'].
+# Each channel obeys r'' = omega^2 (c - r) - 2 zeta omega r' with c the command (its initial
+# value before t_step, the step target after).
+
+
+def _prefilter_deriv_py(t, w, p):
+    wf = p[2]
+    zf = p[3]
+    vc = p[0] if t >= p[4] else p[5]
+    hc = p[1] if t >= p[4] else p[6]
+    dw = np.empty(4)
+    dw[0] = w[1]
+    dw[1] = wf * wf * (vc - w[0]) - 2.0 * zf * wf * w[1]
+    dw[2] = w[3]
+    dw[3] = wf * wf * (hc - w[2]) - 2.0 * zf * wf * w[3]
+    return dw
+
+
+def _prefilter_output_py(t, w, p):
+    wf = p[2]
+    zf = p[3]
+    w2 = wf * wf
+    c = 2.0 * zf * wf
+    vc = p[0] if t >= p[4] else p[5]
+    hc = p[1] if t >= p[4] else p[6]
+    r = np.empty(9)
+    r[0] = w[0]
+    r[1] = w[1]
+    r[2] = w2 * (vc - w[0]) - c * w[1]
+    r[3] = -w2 * r[1] - c * r[2]
+    r[4] = w[2]
+    r[5] = w[3]
+    r[6] = w2 * (hc - w[2]) - c * w[3]
+    r[7] = -w2 * r[5] - c * r[6]
+    r[8] = -w2 * r[6] - c * r[7]
+    return r
+
+
+_prefilter_deriv = reference_function(_prefilter_deriv_py)
+_prefilter_output = reference_function(_prefilter_output_py)
+
+
+def prefilter_reference(
+    velocity: float,
+    altitude: float,
+    *,
+    delta_velocity: float = 0.0,
+    delta_altitude: float = 0.0,
+    omega: float = 0.06,
+    zeta: float = 0.95,
+    step_time: float = 0.0,
+) -> Reference:
+    """The seed paper's second-order prefilter on V and h step commands.
+
+    Parameters
+    ----------
+    velocity, altitude : float
+        Initial (trim) airspeed [ft/s] and altitude [ft]; the filter starts at rest there.
+    delta_velocity, delta_altitude : float, optional
+        Step commands [ft/s], [ft] applied at ``step_time``.
+    omega : float, optional
+        Filter natural frequency [rad/s] (seed: 0.06).
+    zeta : float, optional
+        Filter damping ratio [-] (seed: 0.95).
+    step_time : float, optional
+        Time of the steps [s] (default 0: the step is applied at the start).
+
+    Returns
+    -------
+    Reference
+        States ``(V_f, V_f_dot, h_f, h_f_dot)``. The derivatives up to V''' and h'''' follow
+        from the filter's own state equation.
+
+    Examples
+    --------
+    >>> ref = prefilter_reference(7846.4, 85000.0, delta_velocity=100.0, delta_altitude=1000.0)
+    >>> dw, r = ref.evaluate(0.0, ref.w0)
+    >>> float(r[2])  # V_d'' = omega^2 dV at rest [ft/s^2]
+    0.36
+    """
+    if not (omega > 0 and zeta > 0):
+        raise ValueError("omega and zeta must be positive")
+    params = [
+        velocity + delta_velocity,
+        altitude + delta_altitude,
+        omega,
+        zeta,
+        step_time,
+        velocity,
+        altitude,
+    ]
+    return Reference(
+        name="prefilter2",
+        deriv=_prefilter_deriv,
+        output=_prefilter_output,
+        params=params,
+        w0=[velocity, 0.0, altitude, 0.0],
+        state_names=("V_f", "V_f_dot", "h_f", "h_f_dot"),
+        provenance={
+            "kind": "second-order prefilter (seed paper)",
+            "velocity_initial": float(velocity),
+            "altitude_initial": float(altitude),
+            "delta_velocity": float(delta_velocity),
+            "delta_altitude": float(delta_altitude),
+            "omega": float(omega),
+            "zeta": float(zeta),
+            "step_time": float(step_time),
+        },
+    )
+
+
+def constant_reference(velocity: float, altitude: float) -> Reference:
+    """Hold a constant airspeed [ft/s] and altitude [ft] (all derivatives zero).
+
+    It is the prefilter with no step, so it keeps the same wiring and state names.
+    """
+    ref = prefilter_reference(velocity, altitude)
+    return dataclasses.replace(
+        ref,
+        name="constant",
+        provenance={
+            "kind": "constant",
+            "velocity": float(velocity),
+            "altitude": float(altitude),
+        },
+    )

@@ -1,0 +1,286 @@
+"""Simulation results: named time histories with status and provenance.
+
+A :class:`SimulationResult` is immutable. Every signal is reachable by name
+(``result["V"]``, ``result["delta_e_cmd"]``, ``result["h_d"]``). It converts to a pandas
+DataFrame and saves to ``.npz`` with its metadata as JSON, without pickles.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from collections.abc import Mapping
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+
+from fahvctl import physics
+from fahvctl.controllers import CONTROL_OUTPUT_NAMES, REFERENCE_NAMES, _reduce_frozen
+
+__all__ = ["STATUS_MESSAGES", "SimulationResult"]
+
+STATUS_MESSAGES = MappingProxyType(
+    {
+        0: "completed",
+        1: "plant state not finite",
+        2: "angle of attack outside the fits' range",
+        3: "airspeed outside the fits' range",
+        4: "altitude outside the fits' range",
+        5: "controller state or output not finite",
+        6: "reference not finite",
+        7: "controller output has the wrong length",
+        8: "the ODE solver failed (python-control reference path)",
+        -1: "the run raised an exception",
+    }
+)
+"""Status codes of :attr:`SimulationResult.status` (0 is success)."""
+
+_ARRAY_FIELDS = (
+    "time",
+    "states",
+    "inputs_commanded",
+    "inputs_applied",
+    "references",
+    "controller_states",
+    "diagnostics",
+    "reference_states",
+)
+_NAME_FIELDS = {
+    "states": "state_names",
+    "inputs_commanded": "commanded_names",
+    "inputs_applied": "applied_names",
+    "references": "reference_names",
+    "controller_states": "controller_state_names",
+    "diagnostics": "diagnostic_names",
+    "reference_states": "reference_state_names",
+}
+_FORMAT = "fahvctl.SimulationResult/1"
+
+
+def _frozen(values, ncols: int | None = None) -> np.ndarray:
+    arr = np.array(values, dtype=float)
+    if ncols is not None:
+        arr = arr.reshape(-1, ncols)
+    arr.setflags(write=False)
+    return arr
+
+
+def _jsonable(obj):
+    """Recursively turn mappings, tuples and numpy scalars into JSON-ready values."""
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _jsonable(obj.tolist())
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
+    return obj
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class SimulationResult:
+    """Time histories of one closed-loop run, with status and provenance.
+
+    Attributes
+    ----------
+    time : ndarray, shape (n,)
+        Recorded sample instants [s].
+    states : ndarray, shape (n, 13)
+        Plant state at those instants (:data:`fahvctl.physics.STATE_NAMES`, their units).
+    inputs_commanded : ndarray, shape (n, 2)
+        Controller commands ``Phi_c_cmd`` [-], ``delta_e_cmd`` [rad], held over each sample.
+    inputs_applied : ndarray, shape (n, 2)
+        Inputs applied to the plant after the actuator and fault block, ``Phi_c``, ``delta_e``.
+    references : ndarray, shape (n, 9)
+        Reference vector (:data:`fahvctl.controllers.REFERENCE_NAMES`).
+    controller_states : ndarray, shape (n, nz)
+        Controller state.
+    diagnostics : ndarray, shape (n, nd)
+        Controller diagnostics (outputs after the two commands).
+    reference_states : ndarray, shape (n, nw)
+        Reference-generator state.
+    state_names, commanded_names, applied_names, reference_names : tuple of str
+        Column names of the arrays above.
+    controller_state_names, diagnostic_names, reference_state_names : tuple of str
+        Column names of the arrays above.
+    success : bool
+        True when the run reached ``t_final``.
+    status : int
+        0 on success; otherwise a code of :data:`STATUS_MESSAGES`.
+    message : str
+        What happened, with the reason and the time of a stop.
+    saturated_time : Mapping[str, float]
+        Seconds each channel's command spent beyond its saturation limits.
+    rate_limited_time : Mapping[str, float]
+        Seconds each channel spent on its rate limit.
+    provenance : Mapping
+        JSON-ready: fahvctl version, git commit, parameter set, controller, reference,
+        actuator, sample time, substeps, decimation, wall time...
+    """
+
+    time: np.ndarray
+    states: np.ndarray
+    inputs_commanded: np.ndarray
+    inputs_applied: np.ndarray
+    references: np.ndarray
+    controller_states: np.ndarray
+    diagnostics: np.ndarray
+    reference_states: np.ndarray
+    state_names: tuple[str, ...] = physics.STATE_NAMES
+    commanded_names: tuple[str, ...] = CONTROL_OUTPUT_NAMES
+    applied_names: tuple[str, ...] = physics.INPUT_NAMES
+    reference_names: tuple[str, ...] = REFERENCE_NAMES
+    controller_state_names: tuple[str, ...] = ()
+    diagnostic_names: tuple[str, ...] = ()
+    reference_state_names: tuple[str, ...] = ()
+    success: bool
+    status: int
+    message: str
+    saturated_time: Mapping[str, float] = dataclasses.field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    rate_limited_time: Mapping[str, float] = dataclasses.field(
+        default_factory=lambda: MappingProxyType({})
+    )
+    provenance: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+    _index: Mapping = dataclasses.field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "time", _frozen(self.time).reshape(-1))
+        index = {}
+        for field, names_field in _NAME_FIELDS.items():
+            names = tuple(getattr(self, names_field))
+            object.__setattr__(self, names_field, names)
+            arr = _frozen(getattr(self, field), len(names) if names else None)
+            if not names:
+                arr = _frozen(np.empty((self.time.size, 0)))
+            if arr.shape != (self.time.size, len(names)):
+                raise ValueError(f"{field} has shape {arr.shape}, expected "
+                                 f"({self.time.size}, {len(names)})")  # fmt: skip
+            object.__setattr__(self, field, arr)
+            for j, name in enumerate(names):
+                if name in index:
+                    raise ValueError(f"signal name {name!r} appears twice")
+                index[name] = (field, j)
+        object.__setattr__(self, "_index", MappingProxyType(index))
+        for label in ("saturated_time", "rate_limited_time"):
+            object.__setattr__(
+                self,
+                label,
+                MappingProxyType({k: float(v) for k, v in getattr(self, label).items()}),
+            )
+        object.__setattr__(self, "provenance", MappingProxyType(dict(self.provenance)))
+
+    def __reduce__(self):
+        return _reduce_frozen(self)
+
+    # --- access by name ------------------------------------------------------------------
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every signal name, in column order of :meth:`to_pandas`."""
+        return tuple(self._index)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Time history of one signal by name (read-only view)."""
+        try:
+            field, j = self._index[name]
+        except KeyError:
+            raise KeyError(f"no signal {name!r}; known: {', '.join(self._index)}") from None
+        return getattr(self, field)[:, j]
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    @property
+    def final_time(self) -> float:
+        """Last recorded time [s] (nan for an empty result)."""
+        return float(self.time[-1]) if self.time.size else float("nan")
+
+    # --- conversions ---------------------------------------------------------------------
+
+    def to_pandas(self):
+        """All signals as a :class:`pandas.DataFrame` indexed by ``time`` [s].
+
+        Returns
+        -------
+        pandas.DataFrame
+            One column per name in :attr:`names`; success, message and provenance are in
+            ``DataFrame.attrs``.
+        """
+        import pandas as pd
+
+        data = {name: np.array(self[name]) for name in self.names}
+        df = pd.DataFrame(data, index=pd.Index(np.array(self.time), name="time"))
+        df.attrs.update(
+            success=self.success,
+            status=self.status,
+            message=self.message,
+            provenance=_jsonable(self.provenance),
+        )
+        return df
+
+    def metadata(self) -> dict:
+        """JSON-ready metadata: names, status, statistics and provenance."""
+        meta = {"format": _FORMAT}
+        for names_field in _NAME_FIELDS.values():
+            meta[names_field] = list(getattr(self, names_field))
+        meta.update(
+            success=bool(self.success),
+            status=int(self.status),
+            message=self.message,
+            saturated_time=dict(self.saturated_time),
+            rate_limited_time=dict(self.rate_limited_time),
+            provenance=_jsonable(self.provenance),
+        )
+        return meta
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result to an ``.npz`` file (arrays plus JSON metadata, no pickles).
+
+        Parameters
+        ----------
+        path : str or Path
+            Destination; ``.npz`` is appended by numpy when missing.
+
+        Returns
+        -------
+        Path
+            The file written.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        arrays = {name: np.array(getattr(self, name)) for name in _ARRAY_FIELDS}
+        np.savez_compressed(path, metadata=np.array(json.dumps(self.metadata())), **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> SimulationResult:
+        """Read a result written by :meth:`save` (``allow_pickle=False``).
+
+        Raises
+        ------
+        ValueError
+            When the file is not a fahvctl simulation result.
+        """
+        with np.load(Path(path), allow_pickle=False) as data:
+            meta = json.loads(str(data["metadata"]))
+            if meta.get("format") != _FORMAT:
+                raise ValueError(f"{path}: not a {_FORMAT} file")
+            arrays = {name: data[name] for name in _ARRAY_FIELDS}
+        kwargs = {k: tuple(meta[k]) for k in _NAME_FIELDS.values()}
+        return cls(
+            **arrays,
+            **kwargs,
+            success=meta["success"],
+            status=meta["status"],
+            message=meta["message"],
+            saturated_time=meta["saturated_time"],
+            rate_limited_time=meta["rate_limited_time"],
+            provenance=meta["provenance"],
+        )

@@ -1,0 +1,593 @@
+"""The fast sampled-data closed-loop engine.
+
+At each sample instant ``t_k = t0 + k T`` the engine
+
+1. samples the reference, ``r_k = ref_output(t_k, w_k)``;
+2. evaluates the controller, ``out = output(t_k, z_k, x_k, r_k)``, ``u_cmd = out[:2]``;
+3. applies the actuator and fault block to the held command, ``u_applied``
+   (:func:`fahvctl.actuators.actuate`);
+4. advances the controller by forward Euler, ``z_{k+1} = z_k + T deriv(t_k, z_k, x_k, r_k)``
+   (the digital implementation);
+5. integrates the plant ``x`` (:func:`fahvctl.physics.rhs_into`, the same compiled physics as
+   the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
+   ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
+
+The loop is one numba function compiled with an explicit signature and the on-disk cache; the
+controller and reference functions enter it as first-class function values
+(:data:`fahvctl.controllers.CONTROLLER_FUNCTION_TYPE`), so a new controller does not
+recompile the engine.
+
+A non-finite value, or alpha, V or h leaving the parameter set's ``[alpha_min, alpha_max]``,
+``[V_min, V_max]``, ``[h_min, h_max]``, stops the run at that sample: the result then has
+``success=False``, a message with the reason and the time, and every sample recorded so far
+plus the offending one.
+"""
+
+from __future__ import annotations
+
+import copyreg
+import dataclasses
+import math
+import os
+import subprocess
+import time as _time
+from collections.abc import Mapping, Sequence
+from functools import lru_cache
+from pathlib import Path
+from types import MappingProxyType
+
+import numpy as np
+from numba import njit, types
+
+from fahvctl import layout, physics
+from fahvctl.actuators import N_MEMORY, N_STATS, Actuator, actuate, healthy_actuator
+from fahvctl.controllers import (
+    CONTROL_OUTPUT_NAMES,
+    CONTROLLER_FUNCTION_TYPE,
+    REFERENCE_NAMES,
+    Controller,
+)
+from fahvctl.parameters import VehicleParameters
+from fahvctl.plant import resolve_parameters
+from fahvctl.references import REFERENCE_FUNCTION_TYPE, Reference
+from fahvctl.results import STATUS_MESSAGES, SimulationResult
+
+__all__ = ["simulate", "simulate_many", "SimulationResult"]
+
+_I_V = physics.STATE_NAMES.index("V")
+_I_H = physics.STATE_NAMES.index("h")
+_I_ALPHA = physics.STATE_NAMES.index("alpha")
+
+_F8 = types.float64
+_I8 = types.int64
+_VEC = types.float64[::1]
+_MAT = types.float64[:, ::1]
+
+_LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
+    CONTROLLER_FUNCTION_TYPE,  # controller deriv
+    CONTROLLER_FUNCTION_TYPE,  # controller output
+    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    REFERENCE_FUNCTION_TYPE,  # reference output
+    _VEC,  # plant parameter vector
+    _VEC,  # controller parameters
+    _VEC,  # reference parameters
+    _MAT,  # actuator table
+    _VEC,  # x0
+    _VEC,  # z0
+    _VEC,  # w0
+    _F8,  # t0
+    _F8,  # sample time
+    _I8,  # number of samples
+    _I8,  # RK4 substeps per sample
+    _I8,  # record every
+    _I8,  # number of diagnostics
+    _VEC,  # recorded time
+    _MAT,  # recorded plant states
+    _MAT,  # recorded controller states
+    _MAT,  # recorded reference states
+    _MAT,  # recorded references
+    _MAT,  # recorded commanded inputs
+    _MAT,  # recorded applied inputs
+    _MAT,  # recorded diagnostics
+    _VEC,  # actuator statistics (out)
+)
+
+
+@njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")
+def _loop(
+    ctrl_deriv,
+    ctrl_output,
+    ref_deriv,
+    ref_output,
+    pp,
+    cp,
+    rp,
+    act_table,
+    x0,
+    z0,
+    w0,
+    t0,
+    T,
+    n_samples,
+    substeps,
+    record_every,
+    n_diag,
+    t_rec,
+    x_rec,
+    z_rec,
+    w_rec,
+    r_rec,
+    ucmd_rec,
+    uapp_rec,
+    diag_rec,
+    act_stats,
+):
+    """Run the closed loop; returns ``(status, n_recorded, k_stop)``."""
+    nx = x0.size
+    nz = z0.size
+    nw = w0.size
+    x = x0.copy()
+    z = z0.copy()
+    w = w0.copy()
+    y = np.empty(nx)
+    ucmd = np.empty(2)
+    uapp = np.empty(2)
+    memory = np.zeros((2, N_MEMORY))
+    # RK4 work arrays (plant and reference integrated together)
+    k1 = np.empty(nx)
+    k2 = np.empty(nx)
+    k3 = np.empty(nx)
+    k4 = np.empty(nx)
+    xs = np.empty(nx)
+    ws = np.empty(nw)
+    h = T / substeps
+    alpha_min = pp[layout.ALPHA_MIN]
+    alpha_max = pp[layout.ALPHA_MAX]
+    v_min = pp[layout.V_MIN]
+    v_max = pp[layout.V_MAX]
+    h_min = pp[layout.H_MIN]
+    h_max = pp[layout.H_MAX]
+    n_out = 2 + n_diag
+    n_rec = 0
+    status = 0
+    k = 0
+    while True:
+        t = t0 + k * T
+        # --- sample: reference, controller, actuator -------------------------------------
+        for i in range(nx):
+            y[i] = x[i]
+        r = ref_output(t, w, rp)
+        out = ctrl_output(t, z, y, r, cp)
+        if out.size != n_out:
+            status = 7
+        else:
+            ucmd[0] = out[0]
+            ucmd[1] = out[1]
+            actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+        # --- divergence checks on the sample ---------------------------------------------
+        if status == 0:
+            for i in range(nx):
+                if not np.isfinite(x[i]):
+                    status = 1
+            if status == 0:
+                if x[_I_ALPHA] < alpha_min or x[_I_ALPHA] > alpha_max:
+                    status = 2
+                elif x[_I_V] < v_min or x[_I_V] > v_max:
+                    status = 3
+                elif x[_I_H] < h_min or x[_I_H] > h_max:
+                    status = 4
+            if status == 0:
+                for i in range(nz):
+                    if not np.isfinite(z[i]):
+                        status = 5
+                for i in range(n_out):
+                    if not np.isfinite(out[i]):
+                        status = 5
+            if status == 0:
+                for i in range(r.size):
+                    if not np.isfinite(r[i]):
+                        status = 6
+        stop = status != 0 or k == n_samples
+        # --- record --------------------------------------------------------------------------
+        if k % record_every == 0 or stop:
+            t_rec[n_rec] = t
+            for i in range(nx):
+                x_rec[n_rec, i] = x[i]
+            for i in range(nz):
+                z_rec[n_rec, i] = z[i]
+            for i in range(nw):
+                w_rec[n_rec, i] = w[i]
+            for i in range(r.size):
+                r_rec[n_rec, i] = r[i]
+            if status == 7:
+                for i in range(2):
+                    ucmd_rec[n_rec, i] = np.nan
+                    uapp_rec[n_rec, i] = np.nan
+                for i in range(n_diag):
+                    diag_rec[n_rec, i] = np.nan
+            else:
+                for i in range(2):
+                    ucmd_rec[n_rec, i] = ucmd[i]
+                    uapp_rec[n_rec, i] = uapp[i]
+                for i in range(n_diag):
+                    diag_rec[n_rec, i] = out[2 + i]
+            n_rec += 1
+        if stop:
+            break
+        # --- controller update: forward Euler ----------------------------------------------
+        dz = ctrl_deriv(t, z, y, r, cp)
+        for i in range(nz):
+            z[i] += T * dz[i]
+        # --- plant and reference: RK4 substeps, input held --------------------------------
+        for s in range(substeps):
+            ts = t + s * h
+            physics.rhs_into(x, uapp, pp, k1)
+            q1 = ref_deriv(ts, w, rp)
+            for i in range(nx):
+                xs[i] = x[i] + 0.5 * h * k1[i]
+            for i in range(nw):
+                ws[i] = w[i] + 0.5 * h * q1[i]
+            physics.rhs_into(xs, uapp, pp, k2)
+            q2 = ref_deriv(ts + 0.5 * h, ws, rp)
+            for i in range(nx):
+                xs[i] = x[i] + 0.5 * h * k2[i]
+            for i in range(nw):
+                ws[i] = w[i] + 0.5 * h * q2[i]
+            physics.rhs_into(xs, uapp, pp, k3)
+            q3 = ref_deriv(ts + 0.5 * h, ws, rp)
+            for i in range(nx):
+                xs[i] = x[i] + h * k3[i]
+            for i in range(nw):
+                ws[i] = w[i] + h * q3[i]
+            physics.rhs_into(xs, uapp, pp, k4)
+            q4 = ref_deriv(ts + h, ws, rp)
+            for i in range(nx):
+                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            for i in range(nw):
+                w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
+        k += 1
+    return status, n_rec, k
+
+
+# --- pickling of parameter sets (for worker processes) ------------------------------------
+
+
+def _rebuild_parameters(fields: dict) -> VehicleParameters:
+    fields = dict(fields)
+    fields["coefficients"] = MappingProxyType(fields["coefficients"])
+    fields["overrides"] = MappingProxyType(fields["overrides"])
+    return VehicleParameters(**fields)
+
+
+def _reduce_parameters(p: VehicleParameters):
+    fields = {f.name: getattr(p, f.name) for f in dataclasses.fields(p) if f.init}
+    fields["coefficients"] = dict(p.coefficients)
+    fields["overrides"] = dict(p.overrides)
+    return (_rebuild_parameters, (fields,))
+
+
+# VehicleParameters holds read-only mappings, which do not pickle; register an exact
+# reducer so parameter sets can travel to simulate_many's worker processes.
+copyreg.pickle(VehicleParameters, _reduce_parameters)
+
+
+# --- provenance ---------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=1)
+def _git_commit() -> str | None:
+    """The source tree's git commit (with ``-dirty``), or None outside a checkout."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True, text=True, timeout=5, check=True,
+        ).stdout.strip()  # fmt: skip
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return commit + ("-dirty" if dirty else "") if commit else None
+
+
+def _versions() -> dict:
+    import control
+    import numba
+
+    from fahvctl import __version__
+
+    return {
+        "fahvctl": __version__,
+        "git_commit": _git_commit(),
+        "numpy": np.__version__,
+        "numba": numba.__version__,
+        "control": control.__version__,
+    }
+
+
+# --- public API ---------------------------------------------------------------------------
+
+
+def _as_vector(values, size: int, label: str) -> np.ndarray:
+    arr = np.array(values, dtype=float).reshape(-1)
+    if arr.size != size:
+        raise ValueError(f"{label} must have {size} entries, got {arr.size}")
+    return np.ascontiguousarray(arr)
+
+
+def _stop_message(status: int, t: float, x: np.ndarray, p: VehicleParameters) -> str:
+    if status == 0:
+        return f"completed at t = {t:.6g} s"
+    reason = STATUS_MESSAGES[status]
+    detail = ""
+    if status == 2:
+        detail = (
+            f": alpha = {math.degrees(x[_I_ALPHA]):.3f} deg, allowed "
+            f"[{math.degrees(p['alpha_min']):.3f}, {math.degrees(p['alpha_max']):.3f}] deg"
+        )
+    elif status == 3:
+        detail = f": V = {x[_I_V]:.6g} ft/s, allowed [{p['V_min']:.6g}, {p['V_max']:.6g}] ft/s"
+    elif status == 4:
+        detail = f": h = {x[_I_H]:.6g} ft, allowed [{p['h_min']:.6g}, {p['h_max']:.6g}] ft"
+    elif status == 1:
+        bad = [n for n, v in zip(physics.STATE_NAMES, x, strict=True) if not math.isfinite(v)]
+        detail = ": " + ", ".join(bad)
+    return f"diverged at t = {t:.6g} s: {reason}{detail}"
+
+
+def simulate(
+    plant_params: VehicleParameters | str | None,
+    controller: Controller,
+    reference: Reference,
+    *,
+    x0,
+    t_final: float,
+    sample_time: float = 1e-3,
+    substeps: int = 1,
+    actuator: Actuator | None = None,
+    record_every: int = 10,
+    t0: float = 0.0,
+    throw: bool = False,
+) -> SimulationResult:
+    """Simulate the sampled-data closed loop (plant, reference, controller, actuator).
+
+    Parameters
+    ----------
+    plant_params : VehicleParameters or str or None
+        Truth-model parameter set, built-in name or path (``None``: ``"flexible"``). Its
+        ``alpha``, ``V`` and ``h`` limits define divergence.
+    controller : Controller
+        Controller obeying :mod:`fahvctl.controllers`' contract.
+    reference : Reference
+        Reference generator (:mod:`fahvctl.references`).
+    x0 : array_like, shape (13,) or TrimPoint
+        Initial plant state (a :class:`~fahvctl.trim.TrimPoint` gives its ``states``).
+    t_final : float
+        Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples.
+    sample_time : float, optional
+        Control period T [s] (default 1 ms, 1 kHz).
+    substeps : int, optional
+        RK4 steps per sample for the plant and reference (step ``T / substeps``).
+    actuator : Actuator, optional
+        Actuator and fault block; default :func:`fahvctl.actuators.healthy_actuator`
+        (saturation at the parameter set's input limits, no fault).
+    record_every : int, optional
+        Record one sample in ``record_every`` (the first, the last and the stopping sample
+        are always recorded).
+    t0 : float, optional
+        Initial time [s].
+    throw : bool, optional
+        Raise :class:`RuntimeError` when the run diverges instead of returning the failed
+        result.
+
+    Returns
+    -------
+    SimulationResult
+        Always (unless ``throw``); check ``success`` and ``message``.
+
+    Examples
+    --------
+    >>> from fahvctl import trim
+    >>> from fahvctl.designs.lqr_integral import design
+    >>> from fahvctl.references import prefilter_reference
+    >>> tp = trim(7846.4, 85000.0)
+    >>> ctrl = design(tp)
+    >>> ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=100.0)
+    >>> res = simulate(tp.params, ctrl, ref, x0=tp, t_final=1.0)
+    >>> res.success, res.final_time
+    (True, 1.0)
+    """
+    p = resolve_parameters(plant_params)
+    if not isinstance(controller, Controller):
+        raise TypeError("controller must be a fahvctl.controllers.Controller")
+    if not isinstance(reference, Reference):
+        raise TypeError("reference must be a fahvctl.references.Reference")
+    x0 = _as_vector(getattr(x0, "states", x0), physics.N_STATES, "x0")
+    for label, value in (("t_final", t_final), ("sample_time", sample_time), ("t0", t0)):
+        if not math.isfinite(value):
+            raise ValueError(f"{label} must be finite")
+    if sample_time <= 0:
+        raise ValueError("sample_time must be positive")
+    if int(substeps) != substeps or substeps < 1:
+        raise ValueError("substeps must be a positive integer")
+    if int(record_every) != record_every or record_every < 1:
+        raise ValueError("record_every must be a positive integer")
+    n_samples = int(round((t_final - t0) / sample_time))
+    if n_samples < 0:
+        raise ValueError("t_final must not be before t0")
+    if actuator is None:
+        actuator = healthy_actuator(p)
+    nz = controller.nstates
+    nw = reference.w0.size
+    nd = len(controller.diagnostic_names)
+    n_rec = n_samples // record_every + 2
+    t_rec = np.empty(n_rec)
+    x_rec = np.empty((n_rec, physics.N_STATES))
+    z_rec = np.empty((n_rec, nz))
+    w_rec = np.empty((n_rec, nw))
+    r_rec = np.empty((n_rec, len(REFERENCE_NAMES)))
+    ucmd_rec = np.empty((n_rec, 2))
+    uapp_rec = np.empty((n_rec, 2))
+    d_rec = np.empty((n_rec, nd))
+    stats = np.zeros(N_STATS)
+    started = _time.perf_counter()
+    status, n, k_stop = _loop(
+        controller.deriv,
+        controller.output,
+        reference.deriv,
+        reference.output,
+        np.array(p.vector),
+        np.array(controller.params),
+        np.array(reference.params),
+        actuator.table(),
+        x0,
+        np.array(controller.z0),
+        np.array(reference.w0),
+        float(t0),
+        float(sample_time),
+        n_samples,
+        int(substeps),
+        int(record_every),
+        nd,
+        t_rec,
+        x_rec,
+        z_rec,
+        w_rec,
+        r_rec,
+        ucmd_rec,
+        uapp_rec,
+        d_rec,
+        stats,
+    )
+    wall = _time.perf_counter() - started
+    message = _stop_message(int(status), float(t_rec[n - 1]), x_rec[n - 1], p)
+    provenance = {
+        **_versions(),
+        "engine": "fahvctl.simulate: ZOH sampled-data, forward-Euler controller, RK4 plant",
+        "parameters": p.provenance(),
+        "controller": {"name": controller.name, **dict(controller.provenance)},
+        "reference": {"name": reference.name, **dict(reference.provenance)},
+        "actuator": actuator.as_dict(),
+        "x0": x0.tolist(),
+        "t0": float(t0),
+        "t_final": float(t_final),
+        "sample_time": float(sample_time),
+        "substeps": int(substeps),
+        "record_every": int(record_every),
+        "samples_run": int(k_stop),
+        "wall_time_s": wall,
+    }
+    result = SimulationResult(
+        time=t_rec[:n],
+        states=x_rec[:n],
+        inputs_commanded=ucmd_rec[:n],
+        inputs_applied=uapp_rec[:n],
+        references=r_rec[:n],
+        controller_states=z_rec[:n],
+        diagnostics=d_rec[:n],
+        reference_states=w_rec[:n],
+        controller_state_names=controller.state_names,
+        diagnostic_names=controller.diagnostic_names,
+        reference_state_names=reference.state_names,
+        commanded_names=CONTROL_OUTPUT_NAMES,
+        success=status == 0,
+        status=int(status),
+        message=message,
+        saturated_time={name: stats[i] for i, name in enumerate(physics.INPUT_NAMES)},
+        rate_limited_time={name: stats[2 + i] for i, name in enumerate(physics.INPUT_NAMES)},
+        provenance=provenance,
+    )
+    if throw and not result.success:
+        raise RuntimeError(result.message)
+    return result
+
+
+def _failed_result(message: str, config: Mapping) -> SimulationResult:
+    empty = np.empty((0, 0))
+    controller = config.get("controller")
+    reference = config.get("reference")
+    return SimulationResult(
+        time=np.empty(0),
+        states=np.empty((0, physics.N_STATES)),
+        inputs_commanded=np.empty((0, 2)),
+        inputs_applied=np.empty((0, 2)),
+        references=np.empty((0, len(REFERENCE_NAMES))),
+        controller_states=empty,
+        diagnostics=empty,
+        reference_states=empty,
+        controller_state_names=getattr(controller, "state_names", ()),
+        diagnostic_names=getattr(controller, "diagnostic_names", ()),
+        reference_state_names=getattr(reference, "state_names", ()),
+        success=False,
+        status=-1,
+        message=message,
+        provenance=_versions(),
+    )
+
+
+def _run_one(config: Mapping) -> SimulationResult:
+    try:
+        return simulate(**config)
+    except Exception as exc:  # noqa: BLE001 - reported in the result, never raised
+        return _failed_result(f"run raised {type(exc).__name__}: {exc}", config)
+
+
+def simulate_many(
+    configs: Sequence[Mapping],
+    *,
+    max_workers: int | None = None,
+    progress: bool = True,
+    chunksize: int = 1,
+) -> list[SimulationResult]:
+    """Run independent simulations in worker processes.
+
+    Parameters
+    ----------
+    configs : sequence of mapping
+        Keyword arguments of :func:`simulate` for each run (``plant_params``,
+        ``controller``, ``reference``, ``x0``, ``t_final``, ...). Everything in them must
+        pickle (parameter sets, controllers and references do).
+    max_workers : int, optional
+        Worker processes (default: the number of CPUs, at most the number of runs). ``1``
+        runs in this process, without a pool.
+    progress : bool, optional
+        Show a progress bar (tqdm) on stderr.
+    chunksize : int, optional
+        Runs handed to a worker at a time.
+
+    Returns
+    -------
+    list of SimulationResult
+        In the order of ``configs``. A run that raised is a failed result (``status == -1``)
+        whose message names the exception; it does not stop the others.
+    """
+    configs = [dict(c) for c in configs]
+    if not configs:
+        return []
+    workers = max_workers or min(os.cpu_count() or 1, len(configs))
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(configs), desc="simulate", unit="run")
+    results: list[SimulationResult] = []
+    try:
+        if workers <= 1:
+            for config in configs:
+                results.append(_run_one(config))
+                if bar is not None:
+                    bar.update()
+        else:
+            from concurrent.futures import ProcessPoolExecutor
+
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                for res in pool.map(_run_one, configs, chunksize=chunksize):
+                    results.append(res)
+                    if bar is not None:
+                        bar.update()
+    finally:
+        if bar is not None:
+            bar.close()
+    return results

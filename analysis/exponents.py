@@ -101,7 +101,7 @@ def recursion_residuals(exponents: Sequence) -> tuple[Fraction, ...]:
 
 
 def check_exponent_recursion(
-    exponents: Sequence, *, chain: str, keys: Sequence[str]
+    exponents: Sequence, *, chain: str, keys: Sequence[str], section: str = ""
 ) -> CheckResult:
     """Check a given exponent set against eq. 13.
 
@@ -112,7 +112,9 @@ def check_exponent_recursion(
     chain : str
         ``"velocity"`` or ``"altitude"``.
     keys : sequence of str
-        Design-file keys, for the message.
+        Names of the exponents (``a1V`` ...), for the message.
+    section : str, optional
+        Design-file section holding them, named in the message.
 
     Returns
     -------
@@ -138,8 +140,9 @@ def check_exponent_recursion(
         f"{float(EXPONENT_TOLERANCE):g}"
     )
     given = ", ".join(f"{k} = {v}" for k, v in zip(keys, exponents, strict=True))
+    where = f"[{section}] " if section else ""
     if ok:
-        msg = f"{given} satisfy eq. 13" + (
+        msg = f"{where}{given} satisfy eq. 13" + (
             " exactly" if worst == 0 else f" (|residual| {float(worst):.1e})"
         )
     else:
@@ -149,7 +152,7 @@ def check_exponent_recursion(
             if abs(_exact(v) - e) > EXPONENT_TOLERANCE
         ]
         msg = (
-            f"exponents inconsistent with eq. 13 given {keys[-1]} = {exponents[-1]}: "
+            f"{where}exponents inconsistent with eq. 13 given {keys[-1]} = {exponents[-1]}: "
             + "; ".join(bad)
             + f" (largest residual {float(worst):.3g})"
         )
@@ -187,6 +190,6 @@ def check_top_exponent(
         passed=top.passed,
         value=top.value,
         requirement=f"{key} in (1 - {eps_key}, 1) = ({1 - e}, 1)",
-        message=top.message + f" (1 - {eps_key} with {eps_key} = {eps})",
+        message=top.message + f" (lower bound 1 - {eps_key}, {eps_key} = {eps})",
     )
     return eps_check, top

@@ -107,7 +107,7 @@ def _sign_changes(column) -> int:
 
 
 def hurwitz_checks(
-    gains: Sequence, *, chain: str, keys: Sequence[str]
+    gains: Sequence, *, chain: str, keys: Sequence[str], section: str = ""
 ) -> tuple[CheckResult, CheckResult]:
     """The monic Hurwitz requirement and the paper's printed condition for one chain.
 
@@ -119,7 +119,9 @@ def hurwitz_checks(
     chain : str
         ``"velocity"`` or ``"altitude"`` (used in the check names).
     keys : sequence of str
-        Design-file keys of the gains, for the messages.
+        Names of the gains (``l1V`` ...), for the polynomials and messages.
+    section : str, optional
+        Design-file section holding the keys, named in the messages.
 
     Returns
     -------
@@ -144,7 +146,9 @@ def hurwitz_checks(
     col = routh_first_column(monic_coeffs)
     ok = is_hurwitz(monic_coeffs)
     margin = stability_margin(monic_coeffs)
-    gains_text = ", ".join(f"{k} = {g}" for k, g in zip(keys, gains, strict=True))
+    gains_text = ", ".join(f"{k} = {g:g}" for k, g in zip(keys, gains, strict=True))
+    if section:
+        gains_text = f"[{section}] {gains_text}"
     if ok:
         msg = f"{poly} is Hurwitz ({gains_text}); largest real part of the roots {margin:.4g}"
     else:

@@ -79,22 +79,19 @@ def _deriv_py(t, z, y, r, p):
 
 def _output_py(t, z, y, r, p):
     n = 13
-    e = np.empty(n + 2)
-    for i in range(n):
-        e[i] = y[i] - p[i]
     vd = r[0]
     if vd < 1.0:
         vd = 1.0  # python-control evaluates outputs at zero input: keep them finite
-    e[0] = y[0] - r[0]
-    e[2] = y[2] - r[4]
-    e[1] = y[1] - (p[1] + r[5] / vd)
-    e[n] = z[0]
-    e[n + 1] = z[1]
+    e_v = y[0] - r[0]
+    e_h = y[2] - r[4]
+    e_gamma = y[1] - (p[1] + r[5] / vd)
     out = np.empty(6)
     for j in range(2):
-        acc = 0.0
-        for i in range(n + 2):
-            acc += p[n + 2 + j * (n + 2) + i] * e[i]
+        row = n + 2 + j * (n + 2)
+        acc = p[row] * e_v + p[row + 1] * e_gamma + p[row + 2] * e_h
+        for i in range(3, n):
+            acc += p[row + i] * (y[i] - p[i])
+        acc += p[row + n] * z[0] + p[row + n + 1] * z[1]
         out[j] = p[n + j] - acc
     # dynamic pressure from the measured state, with the vehicle's exponential atmosphere
     k = n + 2 + 2 * (n + 2)
@@ -103,11 +100,10 @@ def _output_py(t, z, y, r, p):
     qbar = 0.5 * rho * y[0] * y[0]
     scale = 1.0
     if p[k + 4] != 0.0:
-        scale = qbar_trim / max(qbar, 0.5 * qbar_trim)
-        scale = min(scale, 2.0)
+        scale = min(qbar_trim / max(qbar, 0.5 * qbar_trim), 2.0)
         out[1] = p[n + 1] + scale * (out[1] - p[n + 1])
-    out[2] = e[0]
-    out[3] = e[2]
+    out[2] = e_v
+    out[3] = e_h
     out[4] = qbar
     out[5] = scale
     return out

@@ -29,13 +29,16 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 from numba import njit
 
 from fahvctl import physics
 from fahvctl.parameters import VehicleParameters
+
+if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
+    import control as ct
 
 __all__ = [
     "FAULT_KINDS",
@@ -353,6 +356,8 @@ def actuator_system(
         For a stuck fault, or a rate limit unless ``tolerate_rate_limits``: both need the
         engine's per-sample memory.
     """
+    import control as ct
+
     if any(c.fault.kind == "stuck" for c in actuator.channels):
         raise ValueError("a stuck fault needs memory: use the sampled engine")
     table = actuator.table()

@@ -29,12 +29,15 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 from numba import njit, types
 
 from fahvctl import physics
+
+if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
+    import control as ct
 
 __all__ = [
     "REFERENCE_NAMES",
@@ -238,6 +241,8 @@ def controller_system(controller: Controller, *, name: str | None = None) -> ct.
         :data:`REFERENCE_NAMES`. Outputs: :attr:`Controller.output_names`. The parameter
         vector travels in a closure, not in python-control's shared ``params``.
     """
+    import control as ct
+
     p = np.array(controller.params)
     ny = physics.N_STATES
     nr = len(REFERENCE_NAMES)

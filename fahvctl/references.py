@@ -20,12 +20,15 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
+from typing import TYPE_CHECKING
 
-import control as ct
 import numpy as np
 from numba import njit, types
 
 from fahvctl.controllers import REFERENCE_NAMES, _reduce_frozen
+
+if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
+    import control as ct
 
 __all__ = [
     "REFERENCE_SIGNATURE",
@@ -131,6 +134,8 @@ def reference_system(reference: Reference, *, name: str | None = None) -> ct.Non
     control.NonlinearIOSystem
         States: the generator's state names; outputs: ``REFERENCE_NAMES``; no inputs.
     """
+    import control as ct
+
     p = np.array(reference.params)
     deriv = reference.deriv
     output = reference.output

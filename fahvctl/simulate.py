@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copyreg
 import dataclasses
+import importlib.metadata
 import math
 import os
 import subprocess
@@ -293,17 +294,20 @@ def _git_commit() -> str | None:
 
 
 def _versions() -> dict:
-    import control
     import numba
 
     from fahvctl import __version__
 
+    try:  # metadata, not an import: python-control costs ~1 s to import
+        control_version = importlib.metadata.version("control")
+    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
+        control_version = None
     return {
         "fahvctl": __version__,
         "git_commit": _git_commit(),
         "numpy": np.__version__,
         "numba": numba.__version__,
-        "control": control.__version__,
+        "control": control_version,
     }
 
 

@@ -336,3 +336,38 @@ def test_simulate_many_keeps_order_and_reports_failures(tp, lqr, maneuver):
     serial = simulate(**good)
     # Oracle: the same run in this process; the engine is deterministic.
     np.testing.assert_array_equal(results[0].states, serial.states)
+
+
+# --- the test design through the nonlinear flexible plant --------------------------------
+
+
+@pytest.mark.parametrize("faulty", [False, True], ids=["healthy", "seed_loss_of_effectiveness"])
+def test_lqr_flies_the_seed_maneuver(tp, lqr, maneuver, faulty):
+    act = loss_of_effectiveness(tp.params) if faulty else healthy_actuator(tp.params)
+    res = simulate(tp.params, lqr, maneuver, x0=tp, t_final=200.0, actuator=act)
+    assert res.success, res.message
+    # Requirement (issue 6, design 5): the +100 ft/s, +1000 ft prefiltered maneuver is
+    # tracked; peak errors within 5 % of the V step and 2 % of the h step.
+    assert np.max(np.abs(res["e_V"])) < 5.0
+    assert np.max(np.abs(res["e_h"])) < 20.0
+    # Oracle: integral action gives zero steady-state error; after 200 s the prefilter is
+    # within exp(-zeta omega 200) ~ 1e-5 of its target, so the residue is ~1e-3 ft/s, ~1e-2 ft.
+    assert abs(res["e_V"][-1]) < 1e-2 and abs(res["e_h"][-1]) < 1e-1
+    if not faulty:
+        # "No fault" is the identity: unsaturated commands pass through unchanged.
+        assert sum(res.saturated_time.values()) == 0.0
+        np.testing.assert_array_equal(res.inputs_applied, res.inputs_commanded)
+    else:
+        after = res.time >= 100.0
+        # Oracle: the seed's fault, applied = 0.7 * commanded from t = 100 s.
+        np.testing.assert_allclose(
+            res.inputs_applied[after], 0.7 * res.inputs_commanded[after], rtol=1e-15
+        )
+
+
+def test_cli_simulate(capsys):
+    from fahvctl.cli import main
+
+    assert main(["simulate", "--t-final", "2", "--json"]) == 0
+    assert '"success": true' in capsys.readouterr().out
+    assert main(["simulate", "--t-final", "1", "--sample-time", "0"]) == 2

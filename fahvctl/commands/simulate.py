@@ -1,0 +1,108 @@
+"""``fahvctl simulate``: a prefiltered V/h maneuver with the LQR-with-integral test design."""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from fahvctl.commands.common import add_model_argument, finite_float, model_from_args, print_json
+
+
+def register(sub) -> None:
+    """Add the ``simulate`` subcommand."""
+    p = sub.add_parser(
+        "simulate", help="sampled-data closed-loop run (LQR-with-integral test controller)"
+    )
+    p.add_argument("--velocity", type=finite_float, default=7846.4, help="trim airspeed [ft/s]")
+    p.add_argument("--altitude", type=finite_float, default=85000.0, help="trim altitude [ft]")
+    p.add_argument("--dv", type=finite_float, default=100.0, help="airspeed step [ft/s]")
+    p.add_argument("--dh", type=finite_float, default=1000.0, help="altitude step [ft]")
+    p.add_argument("--t-final", type=finite_float, default=200.0, help="duration [s]")
+    p.add_argument("--sample-time", type=finite_float, default=1e-3, help="control period [s]")
+    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
+    p.add_argument("--record-every", type=int, default=10, help="decimation of the record")
+    p.add_argument(
+        "--loss-of-effectiveness",
+        type=finite_float,
+        default=None,
+        metavar="E",
+        help="seed fault: effectiveness E on both channels from --fault-time on",
+    )
+    p.add_argument("--fault-time", type=finite_float, default=100.0, help="fault onset [s]")
+    p.add_argument(
+        "--schedule-qbar", action="store_true", help="schedule the elevator gain on qbar"
+    )
+    add_model_argument(p)
+    p.add_argument("--save", metavar="PATH", help="write the result as .npz")
+    p.add_argument("--json", action="store_true", help="print a JSON summary")
+    p.set_defaults(func=run)
+
+
+def summary(result) -> dict:
+    """JSON-ready summary of a run: status, final and peak tracking errors, saturation."""
+    out = {
+        "success": result.success,
+        "status": result.status,
+        "message": result.message,
+        "final_time": result.final_time,
+        "saturated_time": dict(result.saturated_time),
+        "wall_time_s": result.provenance.get("wall_time_s"),
+    }
+    for name in ("e_V", "e_h"):
+        if name in result and result.time.size:
+            out[f"max_abs_{name}"] = float(abs(result[name]).max())
+            out[f"final_{name}"] = float(result[name][-1])
+    if result.time.size:
+        out["max_alpha_deg"] = math.degrees(float(result["alpha"].max()))
+        out["min_alpha_deg"] = math.degrees(float(result["alpha"].min()))
+    return out
+
+
+def run(args) -> int:
+    """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
+    from fahvctl.actuators import healthy_actuator, loss_of_effectiveness
+    from fahvctl.designs.lqr_integral import design
+    from fahvctl.errors import InputError
+    from fahvctl.references import prefilter_reference
+    from fahvctl.simulate import simulate
+    from fahvctl.trim import trim
+
+    if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:
+        raise InputError("--sample-time must be positive; --substeps, --record-every >= 1")
+    params = model_from_args(args)
+    tp = trim(args.velocity, args.altitude, 0.0, params)
+    if not tp.success:
+        print(f"fahvctl simulate: {tp.message}", file=sys.stderr)
+        return 1
+    ctrl = design(tp, schedule_dynamic_pressure=args.schedule_qbar)
+    ref = prefilter_reference(
+        tp.velocity, tp.altitude, delta_velocity=args.dv, delta_altitude=args.dh
+    )
+    if args.loss_of_effectiveness is None:
+        act = healthy_actuator(params)
+    else:
+        e = args.loss_of_effectiveness
+        act = loss_of_effectiveness(params, effectiveness=(e, e), t_fault=args.fault_time)
+    res = simulate(
+        params,
+        ctrl,
+        ref,
+        x0=tp,
+        t_final=args.t_final,
+        sample_time=args.sample_time,
+        substeps=args.substeps,
+        record_every=args.record_every,
+        actuator=act,
+    )
+    if args.save:
+        res.save(args.save)
+    info = summary(res)
+    if args.json:
+        print_json(info)
+    else:
+        for key, value in info.items():
+            print(f"{key:18s} {value}")
+    if not res.success:
+        print(f"fahvctl simulate: {res.message}", file=sys.stderr)
+        return 1
+    return 0

@@ -1,0 +1,49 @@
+"""Execute the tutorial notebooks headless (nbclient, kernel python3, Agg backend).
+
+Add a notebook by adding its path to NOTEBOOKS.
+"""
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+NOTEBOOKS = [
+    "notebooks/02-gain-selection.ipynb",
+]
+TIMEOUT_S = 300
+
+EXPECTED_TEXT = {
+    # the counter-example of the reading notes must show up as a failed monic test
+    "notebooks/02-gain-selection.ipynb": ["while the monic test FAILS", "=> all checks pass"],
+}
+"""Optional strings the executed notebook's text output must contain."""
+
+
+def execute_notebook(path: Path, timeout: int = TIMEOUT_S):
+    """Run every cell of the notebook at `path` in a fresh python3 kernel; raise on error."""
+    nbformat = pytest.importorskip("nbformat")
+    nbclient = pytest.importorskip("nbclient")
+    nb = nbformat.read(path, as_version=4)
+    os.environ["MPLBACKEND"] = "Agg"  # inherited by the kernel process
+    client = nbclient.NotebookClient(
+        nb,
+        timeout=timeout,
+        kernel_name="python3",
+        resources={"metadata": {"path": str(path.parent)}},
+    )
+    client.execute()
+    return nb
+
+
+@pytest.mark.parametrize("relpath", NOTEBOOKS)
+def test_notebook_executes(relpath):
+    nb = execute_notebook(ROOT / relpath)
+    outputs = [o for c in nb.cells if c.cell_type == "code" for o in c.get("outputs", [])]
+    assert outputs, "the notebook produced no output"
+    assert not [o for o in outputs if o.get("output_type") == "error"]
+    text = "".join(o.get("text", "") for o in outputs if o.get("output_type") == "stream")
+    for needle in EXPECTED_TEXT.get(relpath, []):
+        assert needle in text, needle

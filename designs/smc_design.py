@@ -129,9 +129,9 @@ class DesignError(InputError):
 
     def __init__(self, path: str, key: str, problem: str):
         self.path = str(path)
-        self.key = key
+        self.key = key if key.isprintable() else repr(key)  # keep the message on one line
         self.problem = " ".join(str(problem).split())
-        where = f"{self.path}: {key}: " if key else f"{self.path}: "
+        where = f"{self.path}: {self.key}: " if key else f"{self.path}: "
         super().__init__(where + self.problem)
 
 

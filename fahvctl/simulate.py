@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import copyreg
 import dataclasses
+import hashlib
 import importlib.metadata
 import math
 import os
@@ -40,6 +41,7 @@ from types import MappingProxyType
 import numpy as np
 from numba import njit, types
 
+from fahvctl import actuators as _actuators_module
 from fahvctl import layout, physics
 from fahvctl.actuators import N_MEMORY, N_STATS, Actuator, actuate, healthy_actuator
 from fahvctl.controllers import (
@@ -94,8 +96,7 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
 )
 
 
-@njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")
-def _loop(
+def _loop_py(
     ctrl_deriv,
     ctrl_output,
     ref_deriv,
@@ -248,6 +249,65 @@ def _loop(
                 w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
         k += 1
     return status, n_rec, k
+
+
+def _compile_loop():
+    return njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")(_loop_py)
+
+
+_loop = _compile_loop()
+
+
+# --- cache freshness ----------------------------------------------------------------------
+# numba invalidates a cached function when *its own* source file changes, not when a callee
+# compiled into it (physics.rhs_into, actuators.actuate, the layout constants) changes. The
+# loop's cache would then silently keep the old physics. A digest of those sources, stored
+# beside the cache, detects that case and recompiles once. (Controllers and references are
+# not compiled into the loop: they are called through function pointers.)
+
+_CACHE_DEPENDENCIES = (physics.__file__, layout.__file__, _actuators_module.__file__)
+
+
+def _dependency_digest() -> str:
+    digest = hashlib.sha256()
+    for path in _CACHE_DEPENDENCIES:
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+def _stale_cache_stamp(dispatcher) -> tuple[bool, Path | None, str]:
+    """Whether ``dispatcher`` was loaded from a cache that predates its callees' sources.
+
+    Returns
+    -------
+    tuple
+        ``(stale, stamp_path, digest)``; ``stamp_path`` is None when there is no cache.
+    """
+    cache_path = getattr(getattr(dispatcher, "_cache", None), "_cache_path", None)
+    digest = _dependency_digest()
+    if cache_path is None:
+        return False, None, digest
+    stamp = Path(cache_path) / "simulate._loop.deps.sha256"
+    try:
+        previous = stamp.read_text().strip()
+    except OSError:
+        previous = None
+    loaded_from_cache = sum(dispatcher.stats.cache_misses.values()) == 0
+    if previous == digest:
+        return False, None, digest
+    return loaded_from_cache, stamp, digest
+
+
+_stale, _stamp, _digest = _stale_cache_stamp(_loop)
+if _stale:
+    _loop._cache.flush()  # forget the stale entry, then compile afresh (and re-cache)
+    _loop = _compile_loop()
+if _stamp is not None:
+    try:
+        _stamp.write_text(_digest)
+    except OSError:
+        pass
+del _stale, _stamp, _digest
 
 
 # --- pickling of parameter sets (for worker processes) ------------------------------------
@@ -568,14 +628,20 @@ def simulate_many(
         whose message names the exception; it does not stop the others.
     """
     configs = [dict(c) for c in configs]
+    for c in configs:  # a TrimPoint carries read-only mappings; its state is all we need
+        if hasattr(c.get("x0"), "states"):
+            c["x0"] = np.array(c["x0"].states)
     if not configs:
         return []
     workers = max_workers or min(os.cpu_count() or 1, len(configs))
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
-        bar = tqdm(total=len(configs), desc="simulate", unit="run")
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:  # pragma: no cover - tqdm is a declared dependency
+            tqdm = None
+        if tqdm is not None:
+            bar = tqdm(total=len(configs), desc="simulate", unit="run")
     results: list[SimulationResult] = []
     try:
         if workers <= 1:

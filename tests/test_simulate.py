@@ -328,7 +328,7 @@ def test_result_save_load_and_pandas(tp, lqr, maneuver, tmp_path):
 def test_simulate_many_keeps_order_and_reports_failures(tp, lqr, maneuver):
     good = dict(plant_params=tp.params, controller=lqr, reference=maneuver, x0=tp.states,
                 t_final=1.0, record_every=100)  # fmt: skip
-    configs = [good, {**good, "x0": np.zeros(3)}, {**good, "t_final": 0.5}]
+    configs = [good, {**good, "x0": np.zeros(3)}, {**good, "t_final": 0.5, "x0": tp}]
     results = simulate_many(configs, max_workers=2, progress=False)
     assert [r.success for r in results] == [True, False, True]
     assert results[1].status == -1 and "x0" in results[1].message

@@ -25,6 +25,7 @@ from collections.abc import Sequence
 from fractions import Fraction
 
 import numpy as np
+
 from fahvctl.analysis.checks import CheckResult
 
 __all__ = ["routh_first_column", "is_hurwitz", "stability_margin", "hurwitz_checks"]

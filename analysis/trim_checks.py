@@ -11,9 +11,8 @@ from __future__ import annotations
 
 import math
 
-from fahvctl.analysis.checks import CheckResult
-
 from fahvctl import iolin
+from fahvctl.analysis.checks import CheckResult
 from fahvctl.trim import RESIDUAL_TOLERANCE, TrimPoint
 
 __all__ = ["COND_B_MAX", "trim_checks"]

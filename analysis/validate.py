@@ -140,7 +140,6 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
         )
     if trim:
         from fahvctl.analysis.trim_checks import trim_checks
-
         from fahvctl.parameters import load_parameters
         from fahvctl.trim import trim as trim_at
 

@@ -40,7 +40,7 @@ t0 = time.perf_counter()
 from fahvctl import trim
 from fahvctl.designs.lqr_integral import design
 from fahvctl.references import prefilter_reference
-from fahvctl.simulate import simulate
+from fahvctl.engine import simulate
 t_import = time.perf_counter() - t0
 tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
 ctrl = design(tp, schedule_dynamic_pressure=True)
@@ -54,9 +54,8 @@ print(f"{t_import:.3f} {t_sim:.3f} {time.perf_counter() - t0:.3f}")
 
 
 def _setup():
-    from fahvctl.designs.lqr_integral import design
-
     from fahvctl import trim
+    from fahvctl.designs.lqr_integral import design
     from fahvctl.references import prefilter_reference
 
     tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
@@ -103,8 +102,8 @@ def main(argv=None) -> int:
 
     import numpy as np
 
+    from fahvctl.engine import simulate
     from fahvctl.reference_path import reference_response
-    from fahvctl.simulate import simulate
 
     tp, ctrl, ref = _setup()
     print(f"fahvctl engine benchmark: {T_FINAL:.0f} s closed loop, flexible plant, {ctrl.name}")

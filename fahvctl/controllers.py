@@ -9,7 +9,7 @@ vector and its initial state::
 with ``t`` the time [s], ``z`` the controller state, ``y`` the measured plant state (13
 entries, :data:`fahvctl.physics.STATE_NAMES` order and units), ``r`` the reference vector
 (:data:`REFERENCE_NAMES`, 9 entries) and ``p`` the controller's parameter vector; every array
-is a contiguous ``float64`` vector. :func:`fahvctl.simulate.simulate` evaluates them at each
+is a contiguous ``float64`` vector. :func:`fahvctl.engine.simulate` evaluates them at each
 sample (the state is advanced by forward Euler, the digital implementation) and
 :func:`controller_system` wraps the very same functions as a continuous
 :class:`control.NonlinearIOSystem`.

@@ -29,8 +29,7 @@ import numpy as np
 from numba import njit
 
 from fahvctl._iolin_generated import OUTPUT_NAMES, io_chain_into
-from fahvctl.parameters import VehicleParameters
-from fahvctl.plant import resolve_parameters
+from fahvctl.parameters import VehicleParameters, resolve_parameters
 
 __all__ = [
     "OUTPUT_NAMES",

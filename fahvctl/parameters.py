@@ -33,6 +33,7 @@ __all__ = [
     "VehicleParameters",
     "builtin_sets",
     "load_parameters",
+    "resolve_parameters",
 ]
 
 STATUSES = ("confirmed", "reproduced", "illustrative")
@@ -223,6 +224,15 @@ class VehicleParameters:
         if self.illustrative:
             text += " -- ILLUSTRATIVE coefficients, not published values"
         return text
+
+
+def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParameters:
+    """Accept a parameter set, a built-in name or a path; ``None`` means ``"flexible"``."""
+    if params is None:
+        return load_parameters("flexible")
+    if isinstance(params, VehicleParameters):
+        return params
+    return load_parameters(params)
 
 
 def builtin_sets() -> tuple[str, ...]:

@@ -84,9 +84,12 @@ N_INPUTS = len(INPUT_NAMES)
 N_OUTPUTS = len(OUTPUT_NAMES)
 
 _JIT = {"cache": True, "error_model": "numpy"}
+# forces and derivatives are inlined into their callers (rhs_into, the engine loop): it cuts a
+# plant evaluation inside the compiled loop from ~87 to ~49 ns (measured, issue 6).
+_JIT_INLINE = {**_JIT, "inline": "always"}
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
     """Dynamic pressure, forces, moment and generalized modal forces.
 
@@ -192,7 +195,7 @@ def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
     return qbar, lift, drag, thrust, moment, n1, n2, n3, delta_c
 
 
-@njit(**_JIT)
+@njit(**_JIT_INLINE)
 def derivatives(
     V,
     gamma,

@@ -11,18 +11,9 @@ import control as ct
 import numpy as np
 
 from fahvctl import physics
-from fahvctl.parameters import VehicleParameters, load_parameters
+from fahvctl.parameters import VehicleParameters, resolve_parameters
 
 __all__ = ["plant_system", "resolve_parameters"]
-
-
-def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParameters:
-    """Accept a parameter set, a built-in name or a path; ``None`` means ``"flexible"``."""
-    if params is None:
-        return load_parameters("flexible")
-    if isinstance(params, VehicleParameters):
-        return params
-    return load_parameters(params)
 
 
 def plant_system(

@@ -1,4 +1,4 @@
-"""The same closed loop in python-control: the oracle for :func:`fahvctl.simulate.simulate`.
+"""The same closed loop in python-control: the oracle for :func:`fahvctl.engine.simulate`.
 
 The blocks are python-control systems built from the same compiled functions as the fast
 engine, joined by :func:`control.interconnect` *by signal name*:
@@ -24,8 +24,7 @@ import numpy as np
 from fahvctl import physics
 from fahvctl.actuators import Actuator, actuator_system, healthy_actuator
 from fahvctl.controllers import Controller, controller_system
-from fahvctl.parameters import VehicleParameters
-from fahvctl.plant import resolve_parameters
+from fahvctl.parameters import VehicleParameters, resolve_parameters
 from fahvctl.references import Reference, reference_system
 from fahvctl.results import SimulationResult
 
@@ -151,7 +150,7 @@ def reference_response(
     Returns
     -------
     SimulationResult
-        Same names as :func:`fahvctl.simulate.simulate`; ``inputs_commanded`` and
+        Same names as :func:`fahvctl.engine.simulate`; ``inputs_commanded`` and
         ``inputs_applied`` are the continuous signals at the output times.
     """
     p = resolve_parameters(plant_params)

@@ -14,13 +14,11 @@ import math
 from collections.abc import Mapping
 from types import MappingProxyType
 
-import control as ct
 import numpy as np
 from scipy.optimize import least_squares
 
 from fahvctl import physics
-from fahvctl.parameters import VehicleParameters
-from fahvctl.plant import resolve_parameters
+from fahvctl.parameters import VehicleParameters, resolve_parameters
 
 __all__ = [
     "SPEED_OF_SOUND_85KFT",
@@ -123,8 +121,10 @@ class TrimPoint:
         """Plant outputs at trim (:data:`fahvctl.physics.OUTPUT_NAMES`)."""
         return physics.outputs(self.states, self.inputs, self.params.vector)
 
-    def operating_point(self) -> ct.OperatingPoint:
+    def operating_point(self):
         """The trim as a python-control operating point (for :func:`control.linearize`)."""
+        import control as ct
+
         return ct.OperatingPoint(self.states.copy(), self.inputs.copy(), self.outputs())
 
     def as_dict(self) -> dict:

@@ -10,6 +10,9 @@ from fractions import Fraction
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
 from fahvctl.analysis.checks import CheckResult, check_greater, check_open_interval, check_positive
 from fahvctl.analysis.exponents import (
     EXPONENT_TOLERANCE,
@@ -29,8 +32,6 @@ from fahvctl.analysis.hurwitz import (
     routh_first_column,
     stability_margin,
 )
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 V_KEYS = ("l1V", "l2V", "l3V")
 H_KEYS = ("l1h", "l2h", "l3h", "l4h")
@@ -251,7 +252,6 @@ def test_reaching_time_check_pass_and_fail():
 
 def test_trim_checks_pass_at_the_seed_trim(flexible):
     from fahvctl.analysis.trim_checks import trim_checks
-
     from fahvctl.trim import trim
 
     checks = trim_checks(trim(7710.0, 85000.0, 0.0, flexible))
@@ -266,7 +266,6 @@ def test_trim_checks_pass_at_the_seed_trim(flexible):
 
 def test_trim_checks_fail_cases(flexible):
     from fahvctl.analysis.trim_checks import trim_checks
-
     from fahvctl.trim import trim
 
     # a slow flight needs more lift than the fits' alpha range gives: no trim

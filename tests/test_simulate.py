@@ -1,4 +1,4 @@
-"""Tests of the sampled-data engine (fahvctl.simulate) against independent oracles.
+"""Tests of the sampled-data engine (fahvctl.engine) against independent oracles.
 
 Oracles: python-control's ``input_output_response`` on the same loop (continuous controller),
 the exact zero-order-hold discretization of the linear engine dynamics, RK4's order, and
@@ -9,7 +9,6 @@ import math
 
 import numpy as np
 import pytest
-from fahvctl.designs.lqr_integral import design
 from scipy.linalg import expm
 
 from fahvctl import physics, trim
@@ -27,10 +26,11 @@ from fahvctl.controllers import (
     controller_function,
     controller_system,
 )
+from fahvctl.designs.lqr_integral import design
+from fahvctl.engine import simulate, simulate_many
 from fahvctl.reference_path import closed_loop_system, reference_response
 from fahvctl.references import constant_reference, prefilter_reference, reference_system
 from fahvctl.results import SimulationResult
-from fahvctl.simulate import simulate, simulate_many
 
 I_PHI = physics.STATE_NAMES.index("Phi")
 I_ALPHA = physics.STATE_NAMES.index("alpha")

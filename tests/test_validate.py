@@ -14,11 +14,11 @@ from fractions import Fraction
 from pathlib import Path
 
 import pytest
-from fahvctl.designs.smc_design import SCHEMA, DesignError, load_design, loads_design
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from fahvctl.cli import main
+from fahvctl.designs.smc_design import SCHEMA, DesignError, load_design, loads_design
 
 DESIGN = Path(load_design("wang2013").origin.removeprefix("builtin:"))
 TEXT = (Path(__file__).resolve().parents[1] / "designs" / "wang2013.toml").read_text()

@@ -62,9 +62,9 @@ def run(args) -> int:
     """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
     from fahvctl.actuators import healthy_actuator, loss_of_effectiveness
     from fahvctl.designs.lqr_integral import design
+    from fahvctl.engine import simulate
     from fahvctl.errors import InputError
     from fahvctl.references import prefilter_reference
-    from fahvctl.simulate import simulate
     from fahvctl.trim import trim
 
     if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:

@@ -50,8 +50,7 @@ from fahvctl.controllers import (
     REFERENCE_NAMES,
     Controller,
 )
-from fahvctl.parameters import VehicleParameters
-from fahvctl.plant import resolve_parameters
+from fahvctl.parameters import VehicleParameters, resolve_parameters
 from fahvctl.references import REFERENCE_FUNCTION_TYPE, Reference
 from fahvctl.results import STATUS_MESSAGES, SimulationResult
 
@@ -529,7 +528,7 @@ def simulate(
     message = _stop_message(int(status), float(t_rec[n - 1]), x_rec[n - 1], p)
     provenance = {
         **_versions(),
-        "engine": "fahvctl.simulate: ZOH sampled-data, forward-Euler controller, RK4 plant",
+        "engine": "fahvctl.engine: ZOH sampled-data, forward-Euler controller, RK4 plant",
         "parameters": p.provenance(),
         "controller": {"name": controller.name, **dict(controller.provenance)},
         "reference": {"name": reference.name, **dict(reference.provenance)},

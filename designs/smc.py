@@ -1,0 +1,206 @@
+"""The adaptive finite-time fault-tolerant SMC of the seed paper, as a fahvctl controller.
+
+:func:`smc_controller` turns a design file (:mod:`fahvctl.designs.smc_design`) and a trim into
+a :class:`~fahvctl.controllers.Controller`; the law itself is :mod:`fahvctl.designs.smc_law`.
+The engine and the python-control wrapper (:func:`fahvctl.controllers.controller_system`) run
+the same two compiled functions. Two ablations come from the same law by flags:
+
+- ``adapt=False`` freezes theta_hat and v_hat at their initial values;
+- ``robust=False`` drops the discontinuous ``(sigma_hat + v_hat) s/||s||`` term.
+
+The law linearizes the *design model* of the parameter set it is given (fahv-model.md s4),
+so a truth model that differs (elastic coupling, elevator drag) is exactly the paper's
+Delta F.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from types import MappingProxyType
+
+import numpy as np
+
+from fahvctl.controllers import Controller, controller_function
+from fahvctl.designs import smc_law as law
+from fahvctl.designs.smc_design import Design, load_design
+from fahvctl.iolin import io_chain
+from fahvctl.parameters import VehicleParameters
+from fahvctl.trim import TrimPoint
+
+__all__ = ["DEFAULT_DET_FLOOR", "smc_controller", "law_parameters"]
+
+DEFAULT_DET_FLOOR = 1e3
+"""|det B| [ft^2/s^7/rad] below which the law refuses to invert B (about 1/500 of its value
+near the Mach 8 / 85 kft trim, ~5e5 to 1e6; see ``fahvctl.iolin.input_matrix_map``)."""
+
+
+def _deriv_py(t, z, y, r, p):
+    dz = np.empty(4)
+    out = np.empty(2 + len(law.DIAGNOSTIC_NAMES))
+    law.smc_evaluate(z, y, r, p, dz, out)
+    return dz
+
+
+def _output_py(t, z, y, r, p):
+    dz = np.empty(4)
+    out = np.empty(2 + len(law.DIAGNOSTIC_NAMES))
+    law.smc_evaluate(z, y, r, p, dz, out)
+    return out
+
+
+smc_deriv = controller_function(_deriv_py)
+smc_output = controller_function(_output_py)
+
+
+def law_parameters(
+    design: Design,
+    vehicle: VehicleParameters,
+    trim_point: TrimPoint,
+    *,
+    s_regularization: float | None = None,
+    adapt: bool = True,
+    robust: bool = True,
+    det_floor: float = DEFAULT_DET_FLOOR,
+    chain_offset: str = "none",
+) -> np.ndarray:
+    """The law's flat parameter vector (layout in :mod:`fahvctl.designs.smc_law`).
+
+    Parameters
+    ----------
+    design : Design
+        Gains, exponents and adaptation constants.
+    vehicle : VehicleParameters
+        Parameter set whose design model the law linearizes.
+    trim_point : TrimPoint
+        Supplies the inputs held if B becomes singular.
+    s_regularization : float, optional
+        Overrides the design file's ``s_regularization`` (epsilon in ``s/(||s|| + epsilon)``).
+    adapt, robust : bool, optional
+        Ablation flags (see the module docstring).
+    det_floor : float, optional
+        :data:`DEFAULT_DET_FLOOR` by default.
+    chain_offset : {"none", "trim"}, optional
+        ``"none"`` (the paper's law) or ``"trim"``: subtract the design model's derivative
+        chain at the trim point, where the truth's derivatives are zero (a calibration of the
+        model mismatch; see :mod:`fahvctl.designs.smc_law`).
+
+    Returns
+    -------
+    ndarray
+    """
+    eps = design.s_regularization if s_regularization is None else float(s_regularization)
+    if not eps > 0:
+        raise ValueError(f"s_regularization must be positive, got {eps!r}")
+    p = np.zeros(law.N_LAW_PARAMETERS)
+    p[[law.P_L1V, law.P_L2V, law.P_L3V]] = design.gains_V
+    p[[law.P_L1H, law.P_L2H, law.P_L3H, law.P_L4H]] = design.gains_h
+    p[[law.P_A1V, law.P_A2V, law.P_A3V]] = [float(a) for a in design.exponents_V]
+    p[[law.P_A1H, law.P_A2H, law.P_A3H, law.P_A4H]] = [float(a) for a in design.exponents_h]
+    p[law.P_TAU] = design.tau
+    p[law.P_KV] = design.kV
+    p[law.P_KH] = design.kh
+    p[law.P_P0] = design.p0
+    p[law.P_P1] = design.p1
+    p[law.P_EPS0] = design.eps0
+    p[law.P_EPS1] = design.eps1
+    p[law.P_EPSILON] = eps
+    p[law.P_ADAPT] = 1.0 if adapt else 0.0
+    p[law.P_ROBUST] = 1.0 if robust else 0.0
+    p[law.P_DET_FLOOR] = det_floor
+    p[law.P_PHI_TRIM] = trim_point.inputs[0]
+    p[law.P_DE_TRIM] = trim_point.inputs[1]
+    vvec = vehicle.design_model().vector
+    if chain_offset == "trim":
+        chain, _, _ = io_chain(trim_point.states, vvec)
+        p[law.P_OFFSET : law.P_OFFSET + 5] = chain
+    elif chain_offset != "none":
+        raise ValueError(f"chain_offset must be 'none' or 'trim', not {chain_offset!r}")
+    return np.concatenate([p, vvec])
+
+
+def smc_controller(
+    design: Design | str,
+    trim_point: TrimPoint,
+    *,
+    vehicle: VehicleParameters | None = None,
+    s_regularization: float | None = None,
+    adapt: bool = True,
+    robust: bool = True,
+    det_floor: float = DEFAULT_DET_FLOOR,
+    chain_offset: str = "none",
+    name: str | None = None,
+) -> Controller:
+    """Build the seed's adaptive finite-time SMC.
+
+    Parameters
+    ----------
+    design : Design or str
+        A loaded design or a design file path / built-in name (``"wang2013"``).
+    trim_point : TrimPoint
+        Initial trim (its inputs are held if B turns singular).
+    vehicle : VehicleParameters, optional
+        Parameter set whose design model the controller uses; default the trim's own set.
+    s_regularization : float, optional
+        Override of the design's epsilon in ``s/(||s|| + epsilon)``.
+    adapt, robust : bool, optional
+        Ablations: freeze the adaptation; drop the discontinuous term.
+    det_floor : float, optional
+        Singularity threshold on ``|det B|``.
+    chain_offset : {"none", "trim"}, optional
+        See :func:`law_parameters`; ``"none"`` is the paper's law.
+    name : str, optional
+        Controller name; default derived from the flags.
+
+    Returns
+    -------
+    Controller
+        States :data:`~fahvctl.designs.smc_law.STATE_NAMES`, diagnostics
+        :data:`~fahvctl.designs.smc_law.DIAGNOSTIC_NAMES`.
+
+    Examples
+    --------
+    >>> from fahvctl import trim
+    >>> ctrl = smc_controller("wang2013", trim(7710.0, 85000.0))
+    >>> ctrl.state_names
+    ('z_V', 'z_h', 'theta_hat', 'v_hat')
+    """
+    if not isinstance(design, Design):
+        design = load_design(design)
+    vehicle = trim_point.params if vehicle is None else vehicle
+    params = law_parameters(
+        design,
+        vehicle,
+        trim_point,
+        s_regularization=s_regularization,
+        adapt=adapt,
+        robust=robust,
+        det_floor=det_floor,
+        chain_offset=chain_offset,
+    )
+    if name is None:
+        name = "afts-smc" + ("" if adapt else "-frozen") + ("" if robust else "-norobust")
+    eps = float(params[law.P_EPSILON])
+    provenance = {
+        "design": "adaptive finite-time fault-tolerant SMC (Wang et al. 2013, eqs. 11-18, 40)",
+        "design_file": design.origin,
+        "design_sha256": design.sha256,
+        "design_name": design.name,
+        "vehicle_design_model": dataclasses.replace(vehicle, variant="design").provenance(),
+        "s_regularization": eps,
+        "adapt": adapt,
+        "robust": robust,
+        "det_floor": det_floor,
+        "chain_offset": chain_offset,
+        "theta_hat0": design.theta_hat0,
+        "v_hat0": design.v_hat0,
+    }
+    return Controller(
+        name=name,
+        deriv=smc_deriv,
+        output=smc_output,
+        params=params,
+        z0=np.array([0.0, 0.0, design.theta_hat0, design.v_hat0]),
+        state_names=law.STATE_NAMES,
+        diagnostic_names=law.DIAGNOSTIC_NAMES,
+        provenance=MappingProxyType(provenance),
+    )

@@ -1,0 +1,165 @@
+"""The adaptive finite-time fault-tolerant sliding-mode law (Wang et al. 2013, eqs. 11-18, 40).
+
+Written as compiled scalar code over flat arrays so the fast engine and the python-control
+wrapper run the same arithmetic. As corrected in the reading notes (seed-reading-notes.md):
+
+- sliding surfaces with integral states (point 2):
+  ``s_V = e_V'' + z_V``, ``z_V' = G_V = l1V sig^a1V(e_V) + l2V sig^a2V(e_V') + l3V sig^a3V(e_V'')``
+  and ``s_h = e_h''' + z_h``, ``z_h' = G_h`` with four terms;
+- ``U = -F - G - k o sig^tau(s) - (sigma_hat + v_hat) s / (||s|| + epsilon)`` (point 5), with
+  ``F = (f_V - V_d''', f_h - h_d'''')``, ``sigma_hat = (theta_hat - 1) psi`` and
+  ``psi = ||F|| + ||G|| + ||k o sig^tau(s)|| + v_hat``;
+- ``theta_hat' = p0 (-eps0 theta_hat + psi ||s||)``, ``v_hat' = p1 (-eps1 v_hat + ||s||)``;
+- ``(Phi_c, delta_e) = B^-1 U``.
+
+``sig^a(x) = sign(x) |x|^a``. The unit vector ``s/||s||`` is undefined at ``s = 0``; it is
+regularized as ``s / (||s|| + epsilon)`` with ``epsilon`` a named design parameter (the design
+file documents its default; the seed study shows its effect).
+
+The derivative chain comes from the design model at the measured state, so where the truth
+model differs (elevator and canard drag, elastic forces) the chain carries a bias that the
+integral surfaces cannot remove: it shifts the equilibrium of ``G = 0``, and the tracking
+error settles at a nonzero value. The optional offsets at ``P_OFFSET`` subtract the chain's
+value at the initial trim (where the true derivatives are zero): a constant calibration that
+the seed does not use. Zero offsets are the paper's law.
+
+A near-singular B is not inverted blindly: when ``|det B|`` falls below ``det_floor`` the
+law holds the trim inputs and raises the ``B_singular`` diagnostic, which the engine reports
+as the reason the run stopped.
+
+The controller state is ``z = (z_V, z_h, theta_hat, v_hat)``. The parameter vector is laid
+out by the ``P_*`` constants below, followed by the vehicle parameter vector the law
+linearizes (:mod:`fahvctl.layout`), starting at :data:`P_VEHICLE`.
+"""
+
+from math import sqrt
+
+import numpy as np
+from numba import njit
+
+from fahvctl._iolin_generated import io_chain_into
+
+__all__ = [
+    "STATE_NAMES",
+    "DIAGNOSTIC_NAMES",
+    "N_LAW_PARAMETERS",
+    "P_VEHICLE",
+    "sig",
+    "smc_evaluate",
+]
+
+STATE_NAMES = ("z_V", "z_h", "theta_hat", "v_hat")
+"""Controller states: the two surface integrals, the effectiveness and uncertainty gains."""
+
+DIAGNOSTIC_NAMES = (
+    "s_V",
+    "s_h",
+    "sigma_hat",
+    "psi",
+    "det_B",
+    "U_1",
+    "U_2",
+    "B_singular",
+)
+"""Diagnostic outputs after ``(Phi_c_cmd, delta_e_cmd)``. theta_hat and v_hat are controller
+states, recorded by name with them."""
+
+# Parameter layout (indices into the law's parameter vector).
+P_L1V, P_L2V, P_L3V = 0, 1, 2
+P_L1H, P_L2H, P_L3H, P_L4H = 3, 4, 5, 6
+P_A1V, P_A2V, P_A3V = 7, 8, 9
+P_A1H, P_A2H, P_A3H, P_A4H = 10, 11, 12, 13
+P_TAU, P_KV, P_KH = 14, 15, 16
+P_P0, P_P1, P_EPS0, P_EPS1 = 17, 18, 19, 20
+P_EPSILON = 21  # s/||s|| regularization [same units as ||s||]
+P_ADAPT = 22  # 1: adapt theta_hat and v_hat; 0: frozen at their initial values (ablation)
+P_DET_FLOOR = 23  # |det B| below this holds the trim inputs and flags B_singular
+P_PHI_TRIM, P_DE_TRIM = 24, 25  # inputs held when B is singular
+P_ROBUST = 26  # 1: keep the (sigma_hat + v_hat) s/||s|| term; 0: drop it (ablation)
+P_OFFSET = 27  # 27..31: offsets subtracted from the model chain (V', V'', h', h'', h''')
+N_LAW_PARAMETERS = 32
+P_VEHICLE = N_LAW_PARAMETERS
+"""Index where the vehicle parameter vector starts."""
+
+_JIT = {"cache": True, "error_model": "numpy"}
+
+
+@njit(**_JIT)
+def sig(x, a):
+    """``sign(x) |x|^a`` (safe for negative x with fractional a)."""
+    if x > 0.0:
+        return x**a
+    if x < 0.0:
+        return -((-x) ** a)
+    return 0.0
+
+
+@njit(**_JIT)
+def smc_evaluate(z, y, r, p, dz, out):
+    """Evaluate the law: write ``dz/dt`` (4) and ``out`` (2 + 8) in place.
+
+    Parameters
+    ----------
+    z : ndarray, shape (4,)
+        ``(z_V, z_h, theta_hat, v_hat)``.
+    y : ndarray, shape (13,)
+        Measured plant state.
+    r : ndarray, shape (9,)
+        ``(V_d, V_d', V_d'', V_d''', h_d, h_d', h_d'', h_d''', h_d'''')``.
+    p : ndarray
+        Law parameters followed by the vehicle parameter vector at :data:`P_VEHICLE`.
+    dz : ndarray, shape (4,)
+        Destination for the state derivative.
+    out : ndarray, shape (10,)
+        Destination for ``(Phi_c, delta_e)`` and :data:`DIAGNOSTIC_NAMES`.
+    """
+    chain = np.empty(11)
+    io_chain_into(y, p[P_VEHICLE:], chain)
+    # Tracking errors and their derivatives from the model's derivative chain.
+    eV0 = y[0] - r[0]
+    eV1 = chain[0] - p[P_OFFSET] - r[1]
+    eV2 = chain[1] - p[P_OFFSET + 1] - r[2]
+    eh0 = y[2] - r[4]
+    eh1 = chain[2] - p[P_OFFSET + 2] - r[5]
+    eh2 = chain[3] - p[P_OFFSET + 3] - r[6]
+    eh3 = chain[4] - p[P_OFFSET + 4] - r[7]
+    GV = p[P_L1V] * sig(eV0, p[P_A1V]) + p[P_L2V] * sig(eV1, p[P_A2V])
+    GV += p[P_L3V] * sig(eV2, p[P_A3V])
+    Gh = p[P_L1H] * sig(eh0, p[P_A1H]) + p[P_L2H] * sig(eh1, p[P_A2H])
+    Gh += p[P_L3H] * sig(eh2, p[P_A3H]) + p[P_L4H] * sig(eh3, p[P_A4H])
+    sV = eV2 + z[0]
+    sh = eh3 + z[1]
+    F1 = chain[5] - r[3]
+    F2 = chain[6] - r[8]
+    k1 = p[P_KV] * sig(sV, p[P_TAU])
+    k2 = p[P_KH] * sig(sh, p[P_TAU])
+    theta = z[2]
+    vhat = z[3]
+    snorm = sqrt(sV * sV + sh * sh)
+    psi = sqrt(F1 * F1 + F2 * F2) + sqrt(GV * GV + Gh * Gh) + sqrt(k1 * k1 + k2 * k2) + vhat
+    sigma = (theta - 1.0) * psi
+    gain = (sigma + vhat) * p[P_ROBUST] / (snorm + p[P_EPSILON])
+    U1 = -F1 - GV - k1 - gain * sV
+    U2 = -F2 - Gh - k2 - gain * sh
+    b11, b12, b21, b22 = chain[7], chain[8], chain[9], chain[10]
+    det = b11 * b22 - b12 * b21
+    singular = not (abs(det) >= p[P_DET_FLOOR])  # also catches NaN
+    if singular:
+        out[0] = p[P_PHI_TRIM]
+        out[1] = p[P_DE_TRIM]
+    else:
+        out[0] = (b22 * U1 - b12 * U2) / det
+        out[1] = (-b21 * U1 + b11 * U2) / det
+    dz[0] = GV
+    dz[1] = Gh
+    adapt = p[P_ADAPT]
+    dz[2] = adapt * p[P_P0] * (-p[P_EPS0] * theta + psi * snorm)
+    dz[3] = adapt * p[P_P1] * (-p[P_EPS1] * vhat + snorm)
+    out[2] = sV
+    out[3] = sh
+    out[4] = sigma
+    out[5] = psi
+    out[6] = det
+    out[7] = U1
+    out[8] = U2
+    out[9] = 1.0 if singular else 0.0

@@ -1,0 +1,169 @@
+"""LQR with integral action on the V and h errors, with back-calculation anti-windup.
+
+The gain comes from ``ct.lqr(sys, Q, R, integral_action=C)`` on the full 13-state
+linearization at trim, ``C`` selecting V and h, with Bryson weights read from a design file
+(``designs/lqr.toml``). The law, :mod:`fahvctl.designs.statefeedback`, is
+
+    u = u_trim - K [x - x_d ; z],   z' = (e_V, e_h) + (1/T_t) K_I^-1 (u - sat(u)),
+
+with the input limits of the parameter set the controller is designed on.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import control as ct
+import numpy as np
+
+from fahvctl import physics
+from fahvctl.controllers import Controller
+from fahvctl.designs import statefeedback as law
+from fahvctl.designs.design_files import read_design_file
+from fahvctl.linearize import linearize
+from fahvctl.trim import TrimPoint, trim
+
+__all__ = ["load_lqr_design", "lqr_gain", "lqr_controller"]
+
+_NX = physics.N_STATES
+
+
+def load_lqr_design(source: str | Path = "lqr") -> dict:
+    """Read an LQR design file.
+
+    Parameters
+    ----------
+    source : str or Path
+        Built-in name or path.
+
+    Returns
+    -------
+    dict
+        ``max_deviations`` (15 entries, state units), ``max_inputs`` (2), ``tracking_time``
+        [s], ``operating_point`` (model, velocity [ft/s], altitude [ft], gamma [rad]) and
+        ``file`` (path and sha256).
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        On a missing or malformed file, key or value.
+
+    Examples
+    --------
+    >>> load_lqr_design()["max_inputs"]
+    {'Phi_c': 0.2, 'delta_e': 0.1}
+    """
+    df = read_design_file(source, kind="lqr")
+    return {
+        "name": df.string("meta", "name"),
+        "max_deviations": df.numbers("max_deviations", law.GAIN_STATE_NAMES, positive=True),
+        "max_inputs": df.numbers("max_inputs", physics.INPUT_NAMES, positive=True),
+        "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
+        "operating_point": {
+            "model": df.string("operating_point", "model"),
+            "velocity": df.number("operating_point", "velocity", positive=True),
+            "altitude": df.number("operating_point", "altitude", positive=True),
+            "gamma": df.number("operating_point", "gamma"),
+        },
+        "file": df.provenance(),
+    }
+
+
+def lqr_gain(trim_point: TrimPoint, design: dict):
+    """The LQR gain and the closed-loop poles on the linearization at ``trim_point``.
+
+    Returns
+    -------
+    K : ndarray, shape (2, 15)
+        Gain on ``[x - x_trim ; z]`` (:data:`~fahvctl.designs.statefeedback.GAIN_STATE_NAMES`).
+    poles : ndarray
+        Closed-loop eigenvalues of the augmented linear model [rad/s].
+    A_aug, B_aug : ndarray
+        The augmented (15-state) linear model the gain was computed for.
+    """
+    dev = design["max_deviations"]
+    umax = design["max_inputs"]
+    Q = np.diag([1.0 / dev[n] ** 2 for n in law.GAIN_STATE_NAMES])
+    R = np.diag([1.0 / umax[n] ** 2 for n in physics.INPUT_NAMES])
+    lin = linearize(None, trim_point)
+    C = np.zeros((2, _NX))
+    C[0, physics.STATE_NAMES.index("V")] = 1.0
+    C[1, physics.STATE_NAMES.index("h")] = 1.0
+    K, _, poles = ct.lqr(lin.system, Q, R, integral_action=C)
+    A = np.asarray(lin.system.A)
+    B = np.asarray(lin.system.B)
+    A_aug = np.block([[A, np.zeros((_NX, 2))], [C, np.zeros((2, 2))]])
+    B_aug = np.vstack([B, np.zeros((2, 2))])
+    return np.asarray(K), np.asarray(poles), A_aug, B_aug
+
+
+def lqr_controller(
+    trim_point: TrimPoint | None = None,
+    design: dict | str | Path = "lqr",
+    *,
+    anti_windup: bool = True,
+    name: str | None = None,
+) -> Controller:
+    """Build the comparison LQR at a trim point.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint, optional
+        Design trim (default: the design file's operating point). Its parameter set gives
+        the linearization and the input limits.
+    design : dict or str or Path, optional
+        A :func:`load_lqr_design` result, a built-in name or a path.
+    anti_windup : bool, optional
+        ``False`` drops the back-calculation (the windup ablation).
+    name : str, optional
+        Controller name (default ``"lqr"``, ``"lqr-noaw"`` without anti-windup).
+
+    Returns
+    -------
+    Controller
+        States ``int_e_V`` [ft], ``int_e_h`` [ft s]; diagnostics ``e_V``, ``e_h``,
+        ``Phi_c_unsat``, ``delta_e_unsat``.
+
+    Examples
+    --------
+    >>> ctrl = lqr_controller()
+    >>> ctrl.state_names
+    ('int_e_V', 'int_e_h')
+    """
+    if not isinstance(design, dict):
+        design = load_lqr_design(design)
+    if trim_point is None:
+        op = design["operating_point"]
+        trim_point = trim(op["velocity"], op["altitude"], op["gamma"], op["model"], throw=True)
+    if not trim_point.success:
+        raise ValueError(f"cannot design at a failed trim: {trim_point.message}")
+    K, poles, _, _ = lqr_gain(trim_point, design)
+    prm = trim_point.params
+    limits = ((prm["Phi_min"], prm["Phi_max"]), (prm["delta_e_min"], prm["delta_e_max"]))
+    tt = design["tracking_time"] if anti_windup else np.inf
+    p = law.pack(trim_point, K, input_limits=limits, tracking_time=tt)
+    return Controller(
+        name=name or ("lqr" if anti_windup else "lqr-noaw"),
+        deriv=law.deriv,
+        output=law.output,
+        params=p,
+        z0=np.zeros(2),
+        state_names=law.STATE_NAMES,
+        diagnostic_names=law.DIAGNOSTIC_NAMES,
+        provenance={
+            "design": "fahvctl.designs.lqr",
+            "method": "ct.lqr with integral_action on V and h (13-state linearization), "
+            "Bryson weights, back-calculation anti-windup",
+            "design_file": design["file"],
+            "trim": {
+                "velocity": trim_point.velocity,
+                "altitude": trim_point.altitude,
+                "gamma": trim_point.gamma,
+                "parameters": prm.provenance(),
+            },
+            "anti_windup_tracking_time_s": None if np.isinf(tt) else tt,
+            "closed_loop_poles_max_real": float(np.max(np.real(poles))),
+            "gain": K.tolist(),
+            "gain_state_order": list(law.GAIN_STATE_NAMES),
+        },
+    )

@@ -20,9 +20,12 @@ The dataclasses compile (:meth:`Actuator.table`) to a fixed ``(2, N_COLUMNS)`` f
 the numba engine reads; :func:`actuate` is the one implementation, used by the engine and by
 the continuous python-control block (:func:`actuator_system`).
 
-Faults act on the physical actuators. Applying a fault on the virtual input U of the seed's
-eq. 14 is a later option: :attr:`Fault.location` is the hook (only ``"actuator"`` is
-implemented).
+Faults act on the physical actuators by default. ``location="virtual_input"`` applies a loss
+of effectiveness (or a ramp) to the virtual input ``U = B u`` of the seed's eq. 14 instead:
+the plant then receives ``B^-1 E B u`` with B the design model's input matrix at the current
+state (:mod:`fahvctl.iolin`); the engine does this after :func:`actuate`
+(:func:`apply_virtual_fault`). B is not diagonal, so this differs from ``E u``
+(seed-reading-notes.md point 7).
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ import numpy as np
 from numba import njit
 
 from fahvctl import physics
+from fahvctl._iolin_generated import io_chain_into
 from fahvctl.parameters import VehicleParameters
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
@@ -49,6 +53,8 @@ __all__ = [
     "healthy_actuator",
     "loss_of_effectiveness",
     "actuate",
+    "apply_virtual_fault",
+    "virtual_effectiveness",
     "actuator_system",
 ]
 
@@ -66,7 +72,8 @@ COL_T_FAULT = 4
 COL_LEVEL = 5
 COL_BIAS = 6
 COL_DURATION = 7
-N_COLUMNS = 8
+COL_VIRTUAL = 8  # 1.0: the fault acts on the virtual input U = B u (seed eq. 14)
+N_COLUMNS = 9
 
 # actuator memory (per channel), kept by the engine between samples
 MEM_POSITION = 0
@@ -114,9 +121,14 @@ class Fault:
             raise ValueError(f"fault kind must be one of {FAULT_KINDS}, not {self.kind!r}")
         if self.location not in FAULT_LOCATIONS:
             raise ValueError(f"fault location must be one of {FAULT_LOCATIONS}")
-        if self.location != "actuator":
-            raise NotImplementedError(
-                "faults on the virtual input U (seed eq. 14) are not implemented yet"
+        if self.location == "virtual_input" and self.kind not in (
+            "none",
+            "loss_of_effectiveness",
+            "ramp",
+        ):
+            raise ValueError(
+                "a virtual-input fault (seed eq. 14) is an effectiveness E on U = B u: "
+                f"kind must be loss_of_effectiveness or ramp, not {self.kind!r}"
             )
         for label in ("t_fault", "effectiveness", "bias", "duration"):
             if not math.isfinite(getattr(self, label)):
@@ -166,6 +178,7 @@ class Channel:
         row[COL_LEVEL] = f.effectiveness
         row[COL_BIAS] = f.bias
         row[COL_DURATION] = f.duration
+        row[COL_VIRTUAL] = 1.0 if f.location == "virtual_input" else 0.0
         return row
 
     def as_dict(self) -> dict:
@@ -311,7 +324,7 @@ def actuate(table, memory, u_cmd, t, sample_time, out, stats):
         memory[i, MEM_STARTED] = 1.0
         kind = int(table[i, COL_KIND])
         t_fault = table[i, COL_T_FAULT]
-        if kind == 0 or t < t_fault:
+        if kind == 0 or t < t_fault or table[i, COL_VIRTUAL] != 0.0:
             out[i] = u
         elif kind == 1:
             out[i] = table[i, COL_LEVEL] * u
@@ -329,6 +342,64 @@ def actuate(table, memory, u_cmd, t, sample_time, out, stats):
             if frac > 1.0:
                 frac = 1.0
             out[i] = (1.0 + (table[i, COL_LEVEL] - 1.0) * frac) * u
+
+
+@njit(cache=True, error_model="numpy")
+def virtual_effectiveness(table, t, out):
+    """Effectiveness of each virtual-input channel at time ``t`` (1 where none applies).
+
+    Returns True when any channel's fault acts on the virtual input.
+    """
+    any_virtual = False
+    for i in range(2):
+        out[i] = 1.0
+        if table[i, COL_VIRTUAL] == 0.0:
+            continue
+        any_virtual = True
+        kind = int(table[i, COL_KIND])
+        t_fault = table[i, COL_T_FAULT]
+        if kind == 0 or t < t_fault:
+            continue
+        if kind == 1:
+            out[i] = table[i, COL_LEVEL]
+        else:
+            frac = (t - t_fault) / table[i, COL_DURATION]
+            if frac > 1.0:
+                frac = 1.0
+            out[i] = 1.0 + (table[i, COL_LEVEL] - 1.0) * frac
+    return any_virtual
+
+
+@njit(cache=True, error_model="numpy")
+def apply_virtual_fault(table, t, x, p, u):
+    """Replace ``u`` by ``B^-1 E B u`` for faults on the virtual input (in place).
+
+    Parameters
+    ----------
+    table : ndarray, shape (2, N_COLUMNS)
+        Actuator table.
+    t : float
+        Time [s].
+    x : ndarray, shape (13,)
+        Plant state (B is evaluated there, on the design model).
+    p : ndarray
+        Parameter vector.
+    u : ndarray, shape (2,)
+        Inputs after saturation; overwritten.
+    """
+    e = np.empty(2)
+    if not virtual_effectiveness(table, t, e):
+        return
+    if e[0] == 1.0 and e[1] == 1.0:
+        return
+    chain = np.empty(11)
+    io_chain_into(x, p, chain)
+    b11, b12, b21, b22 = chain[7], chain[8], chain[9], chain[10]
+    U1 = e[0] * (b11 * u[0] + b12 * u[1])
+    U2 = e[1] * (b21 * u[0] + b22 * u[1])
+    det = b11 * b22 - b12 * b21
+    u[0] = (b22 * U1 - b12 * U2) / det
+    u[1] = (-b21 * U1 + b11 * U2) / det
 
 
 def actuator_system(
@@ -358,6 +429,10 @@ def actuator_system(
     """
     import control as ct
 
+    if np.any(actuator.table()[:, COL_VIRTUAL] != 0.0):
+        raise ValueError(
+            "a virtual-input fault needs the plant state (B(x)): use the sampled engine"
+        )
     if any(c.fault.kind == "stuck" for c in actuator.channels):
         raise ValueError("a stuck fault needs memory: use the sampled engine")
     table = actuator.table()

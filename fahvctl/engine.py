@@ -41,9 +41,16 @@ from types import MappingProxyType
 import numpy as np
 from numba import njit, types
 
+from fahvctl import _iolin_generated, layout, physics
 from fahvctl import actuators as _actuators_module
-from fahvctl import layout, physics
-from fahvctl.actuators import N_MEMORY, N_STATS, Actuator, actuate, healthy_actuator
+from fahvctl.actuators import (
+    N_MEMORY,
+    N_STATS,
+    Actuator,
+    actuate,
+    apply_virtual_fault,
+    healthy_actuator,
+)
 from fahvctl.controllers import (
     CONTROL_OUTPUT_NAMES,
     CONTROLLER_FUNCTION_TYPE,
@@ -165,6 +172,7 @@ def _loop_py(
             ucmd[0] = out[0]
             ucmd[1] = out[1]
             actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+            apply_virtual_fault(act_table, t, x, pp, uapp)
         # --- divergence checks on the sample ---------------------------------------------
         if status == 0:
             for i in range(nx):
@@ -264,7 +272,12 @@ _loop = _compile_loop()
 # beside the cache, detects that case and recompiles once. (Controllers and references are
 # not compiled into the loop: they are called through function pointers.)
 
-_CACHE_DEPENDENCIES = (physics.__file__, layout.__file__, _actuators_module.__file__)
+_CACHE_DEPENDENCIES = (
+    physics.__file__,
+    layout.__file__,
+    _actuators_module.__file__,
+    _iolin_generated.__file__,
+)
 
 
 def _dependency_digest() -> str:

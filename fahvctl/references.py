@@ -38,6 +38,7 @@ __all__ = [
     "reference_system",
     "prefilter_reference",
     "constant_reference",
+    "smooth_prefilter_reference",
 ]
 
 _VEC = types.float64[::1]
@@ -281,5 +282,121 @@ def constant_reference(velocity: float, altitude: float) -> Reference:
             "kind": "constant",
             "velocity": float(velocity),
             "altitude": float(altitude),
+        },
+    )
+
+
+# --- smoother fifth-order prefilter ---------------------------------------------------------
+# Per channel, the seed's second-order filter in cascade with a critically damped third-order
+# smoother: (s^2 + 2 zeta omega s + omega^2)(s + omega_s)^3, written in phase-variable form
+# so the state is (r, r', r'', r''', r''''). The response to a step has continuous
+# derivatives up to the fourth, so V_d''' and h_d'''' do not jump at the step (the seed's
+# second-order filter makes V_d'' and h_d'' jump).
+# p = [V_c, h_c, a0, a1, a2, a3, a4, t_step, V_0, h_0]; w = [V, V'..V'''', h, h'..h''''].
+
+
+def _smooth_deriv_py(t, w, p):
+    vc = p[0] if t >= p[7] else p[8]
+    hc = p[1] if t >= p[7] else p[9]
+    dw = np.empty(10)
+    for base, c in ((0, vc), (5, hc)):
+        for i in range(4):
+            dw[base + i] = w[base + i + 1]
+        dw[base + 4] = (
+            -p[2] * (w[base] - c)
+            - p[3] * w[base + 1]
+            - p[4] * w[base + 2]
+            - p[5] * w[base + 3]
+            - p[6] * w[base + 4]
+        )
+    return dw
+
+
+def _smooth_output_py(t, w, p):
+    r = np.empty(9)
+    for i in range(4):
+        r[i] = w[i]
+    for i in range(5):
+        r[4 + i] = w[5 + i]
+    return r
+
+
+_smooth_deriv = reference_function(_smooth_deriv_py)
+_smooth_output = reference_function(_smooth_output_py)
+
+
+def smooth_prefilter_reference(
+    velocity: float,
+    altitude: float,
+    *,
+    delta_velocity: float = 0.0,
+    delta_altitude: float = 0.0,
+    omega: float = 0.06,
+    zeta: float = 0.95,
+    smoothing_omega: float = 0.5,
+    step_time: float = 0.0,
+) -> Reference:
+    """A smoother prefilter: the seed's second-order filter cascaded with a third-order one.
+
+    Parameters
+    ----------
+    velocity, altitude : float
+        Initial airspeed [ft/s] and altitude [ft].
+    delta_velocity, delta_altitude : float, optional
+        Step commands [ft/s], [ft].
+    omega, zeta : float, optional
+        The seed filter's natural frequency [rad/s] and damping [-].
+    smoothing_omega : float, optional
+        Pole of the critically damped third-order smoother [rad/s] (default 0.5, about eight
+        times faster than ``omega``, so the shape stays close to the seed's filter).
+    step_time : float, optional
+        Time of the steps [s].
+
+    Returns
+    -------
+    Reference
+        Ten states (r to r'''' for each channel); every reference derivative is continuous.
+
+    Examples
+    --------
+    >>> ref = smooth_prefilter_reference(7710.0, 85000.0, delta_velocity=100.0)
+    >>> dw, r = ref.evaluate(0.0, ref.w0)
+    >>> float(r[2]), float(r[3])  # no jump in V_d'' or V_d''' at the step
+    (0.0, 0.0)
+    """
+    if not (omega > 0 and zeta > 0 and smoothing_omega > 0):
+        raise ValueError("omega, zeta and smoothing_omega must be positive")
+    coeffs = np.polymul([1.0, 2.0 * zeta * omega, omega * omega], np.poly([-smoothing_omega] * 3))
+    a4, a3, a2, a1, a0 = coeffs[1:]
+    params = [
+        velocity + delta_velocity,
+        altitude + delta_altitude,
+        a0,
+        a1,
+        a2,
+        a3,
+        a4,
+        step_time,
+        velocity,
+        altitude,
+    ]
+    names = tuple(f"V_f{i}" for i in range(5)) + tuple(f"h_f{i}" for i in range(5))
+    return Reference(
+        name="prefilter5",
+        deriv=_smooth_deriv,
+        output=_smooth_output,
+        params=params,
+        w0=[velocity, 0.0, 0.0, 0.0, 0.0, altitude, 0.0, 0.0, 0.0, 0.0],
+        state_names=names,
+        provenance={
+            "kind": "fifth-order prefilter: seed second-order filter x (s + omega_s)^3",
+            "velocity_initial": float(velocity),
+            "altitude_initial": float(altitude),
+            "delta_velocity": float(delta_velocity),
+            "delta_altitude": float(delta_altitude),
+            "omega": float(omega),
+            "zeta": float(zeta),
+            "smoothing_omega": float(smoothing_omega),
+            "step_time": float(step_time),
         },
     )

@@ -203,6 +203,21 @@ class SimulationResult:
 
     # --- conversions ---------------------------------------------------------------------
 
+    def decimate(self, every: int) -> SimulationResult:
+        """A copy keeping one recorded sample in ``every`` (and always the last one).
+
+        Metrics should be computed on the full record: decimation hides chattering.
+        """
+        if int(every) != every or every < 1:
+            raise ValueError("every must be a positive integer")
+        idx = np.arange(0, self.time.size, int(every))
+        if self.time.size and idx[-1] != self.time.size - 1:
+            idx = np.append(idx, self.time.size - 1)
+        arrays = {field: getattr(self, field)[idx] for field in _ARRAY_FIELDS}
+        prov = dict(self.provenance)
+        prov["decimated_every"] = int(every) * int(prov.get("decimated_every", 1))
+        return dataclasses.replace(self, **arrays, provenance=prov)
+
     def to_pandas(self):
         """All signals as a :class:`pandas.DataFrame` indexed by ``time`` [s].
 

@@ -300,8 +300,9 @@ def test_seed_fault_case_is_static_and_matches_ct_block(tp):
     # Oracle: E = 0.7 on both channels after t_fault, identity before.
     np.testing.assert_allclose(blk.output(99.0, [], u), u, rtol=0, atol=0)
     np.testing.assert_allclose(blk.output(100.0, [], u), 0.7 * u, rtol=0, atol=0)
-    with pytest.raises(NotImplementedError):
-        Fault(kind="loss_of_effectiveness", location="virtual_input")
+    # A virtual-input fault needs B(x): only the sampled engine can apply it.
+    with pytest.raises(ValueError, match="kind must be"):
+        Fault(kind="stuck", location="virtual_input")
 
 
 # --- results ------------------------------------------------------------------------------

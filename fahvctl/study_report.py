@@ -1,0 +1,536 @@
+"""Write the seed study's outputs: figures, metrics.json, time histories and report.md.
+
+Presentation only: everything it writes comes from :mod:`fahvctl.study` results.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from fahvctl import study_plots
+
+__all__ = ["design_choices", "write_seed_study", "write_sample_time_study", "provenance"]
+
+# Choices the seed leaves out that are made outside the design file, with the reason.
+SIMULATION_CHOICES = (
+    (
+        "controller sample time",
+        "1 ms (1 kHz), zero-order hold",
+        "The paper simulates in continuous time; a real controller is sampled. 1 kHz is about "
+        "60 times the first elastic mode's frequency (21 rad/s = 3.4 Hz) and is the engine's "
+        "default. `fahvctl study sample-time` shows how the results scale with it.",
+    ),
+    (
+        "horizon",
+        "200 s",
+        "The paper's figures are not readable in the text conversion; 200 s gives 100 s "
+        "before and after the fault, and the prefilter (zeta omega = 0.057 1/s) settles to "
+        "1e-5 of the step by 200 s.",
+    ),
+    (
+        "engine model zeta_n, omega_n",
+        "0.7, 5 rad/s",
+        "Winged-cone values (Xu, Mirmirani, Ioannou 2004), parameters of the vehicle file.",
+    ),
+    (
+        "input limits",
+        "Phi in [0.05, 1.5], delta_e in +/-20 deg",
+        "Common ranges in the CFM literature (fahv-model.md s5), parameters of the vehicle file.",
+    ),
+    (
+        "uncertainty Delta F",
+        "none added",
+        "Delta F is the truth-versus-design-model mismatch itself: elastic forces, elevator "
+        "and canard drag (and, on the rigid set, elevator lift) are in the truth model and "
+        "not in the design model the controller linearizes.",
+    ),
+    (
+        "where the fault acts",
+        "on the physical actuators (applied u = E u_cmd)",
+        "A real fault acts on the actuators; the paper's eq. 14 puts E on U = B u, which "
+        "differs because B is not diagonal (reading notes point 7). `--fault-location "
+        "virtual_input` runs the paper's version.",
+    ),
+    (
+        "singular-B guard",
+        "|det B| < 1e3 holds the trim inputs and raises B_singular",
+        "About 1/500 of |det B| near the trim (5e5 to 1e6): a diagnostic, never a silent blow-up.",
+    ),
+)
+
+
+def provenance(extra: dict | None = None) -> dict:
+    """fahvctl version, git commit and the command line."""
+    from fahvctl import __version__
+    from fahvctl.engine import _git_commit
+
+    out = {"fahvctl_version": __version__, "git_commit": _git_commit(), "argv": sys.argv}
+    out.update(extra or {})
+    return out
+
+
+def _design_text(design) -> str:
+    origin = design.origin
+    if origin.startswith("builtin:"):
+        name = origin.split(":", 1)[1]
+        return (resources.files("fahvctl.designs") / f"{name}.toml").read_text()
+    return Path(origin).read_text()
+
+
+_KEY = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*=\s*([^#]*?)\s*(?:#\s*(.*))?$")
+
+
+def design_choices(design, keys=None) -> list[dict]:
+    """The values the design file gives for the keys the paper leaves out, with the reason
+    written beside them (the comment block above each key plus its inline comment).
+
+    Parameters
+    ----------
+    design : Design
+        A loaded design.
+    keys : iterable of str, optional
+        Keys to report; default the adaptation constants and the eps bounds.
+
+    Returns
+    -------
+    list of dict
+        ``{"key", "value", "reason"}`` in file order.
+    """
+    keys = set(keys or ("p0", "p1", "eps0", "eps1", "theta_hat0", "v_hat0", "s_regularization",
+                        "eps_V", "eps_h"))  # fmt: skip
+    rows = []
+    block: list[str] = []
+    for line in _design_text(design).splitlines():
+        stripped = line.strip()
+        if stripped.startswith("#"):
+            block.append(stripped.lstrip("#").strip())
+            continue
+        m = _KEY.match(line)
+        if m and m.group(1) in keys:
+            reason = " ".join(b for b in block if b)
+            if m.group(3):
+                reason = (reason + " " + m.group(3)).strip()
+            rows.append({"key": m.group(1), "value": m.group(2), "reason": reason})
+        if stripped.startswith("[") or m:
+            block = []
+    return rows
+
+
+def _json_default(obj):
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return str(obj)
+
+
+def _write_json(path: Path, obj) -> None:
+    def clean(o):
+        if isinstance(o, float) and not math.isfinite(o):
+            return None
+        if isinstance(o, dict):
+            return {k: clean(v) for k, v in o.items()}
+        if isinstance(o, (list, tuple)):
+            return [clean(v) for v in o]
+        return o
+
+    path.write_text(json.dumps(clean(obj), indent=2, default=_json_default) + "\n")
+
+
+def _save_history(cr, folder: Path, every: int = 10) -> None:
+    """Time histories, decimated to one sample in ``every`` for size, as .npz and CSV.
+
+    The metrics were computed on the full record before decimation.
+    """
+    res = cr.result.decimate(every)
+    folder.mkdir(parents=True, exist_ok=True)
+    res.save(folder / f"{cr.case.label}.npz")
+    res.to_pandas().to_csv(folder / f"{cr.case.label}.csv", index=False)
+
+
+def _fmt(x, spec=".3g"):
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return "n/a"
+    return format(x, spec)
+
+
+def _claims_table(cr) -> list[str]:
+    lines = ["| claim | holds? | criterion | evidence |", "| --- | --- | --- | --- |"]
+    for c in cr.claims:
+        lines.append(
+            f"| {c.name} | {'**yes**' if c.holds else '**no**'} | {c.criterion} | {c.evidence} |"
+        )
+    return lines
+
+
+def _numbers_table(results) -> list[str]:
+    lines = [
+        "| case | run | final e_V [ft/s] | final e_h [ft] | max abs e_V | max abs e_h | "
+        "theta_hat(end) | implied E | delta_e saturated [s] | delta_e chattering [deg/s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for cr in results:
+        m = cr.metrics
+        vt, ht = m.get("V_tracking", {}), m.get("h_tracking", {})
+        ad = m.get("adaptive", {})
+        de = m.get("inputs", {}).get("delta_e", {})
+        run = "completed" if cr.result.success else f"stopped: {cr.result.message}"
+        chat = de.get("chattering_index_per_s")
+        lines.append(
+            f"| {cr.case.label} | {run} | {_fmt(vt.get('final_error'), '+.3f')} | "
+            f"{_fmt(ht.get('final_error'), '+.3f')} | {_fmt(vt.get('max_abs_error'))} | "
+            f"{_fmt(ht.get('max_abs_error'))} | {_fmt(ad.get('theta_hat_final'))} | "
+            f"{_fmt(ad.get('implied_effectiveness'))} | {_fmt(de.get('saturated_time_s'))} | "
+            f"{_fmt(math.degrees(chat) if chat is not None else None)} |"
+        )
+    return lines
+
+
+def write_seed_study(out: Path, results, regularization=(), command: str = "") -> dict:
+    """Write figures, metrics.json, time histories and report.md for the seed study.
+
+    Parameters
+    ----------
+    out : Path
+        Output folder (created).
+    results : list of CaseResult
+        The study's cases; the first is the headline (Figs. 1-4).
+    regularization : list of CaseResult, optional
+        The epsilon sweep.
+    command : str, optional
+        The command that produced the study (for the report).
+
+    Returns
+    -------
+    dict
+        The metrics document written to ``metrics.json``.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    head = results[0]
+    figures = {
+        "fig1_tracking_inputs.png": study_plots.figure_tracking(head),
+        "fig2_flight_states.png": study_plots.figure_states(head),
+        "fig3_sliding_adaptive.png": study_plots.figure_sliding(head),
+        "fig4_flexible_modes.png": study_plots.figure_modes(head),
+        "fig5_variants_tracking.png": study_plots.figure_variants(results),
+    }
+    for cr in results[1:]:
+        figures[f"{cr.case.label}_fig1_tracking_inputs.png"] = study_plots.figure_tracking(cr)
+        figures[f"{cr.case.label}_fig3_sliding_adaptive.png"] = study_plots.figure_sliding(cr)
+    if regularization:
+        figures["fig6_regularization.png"] = study_plots.figure_regularization(regularization)
+    for name, fig in figures.items():
+        fig.savefig(out / name, dpi=110)
+        plt.close(fig)
+    for cr in results:
+        _save_history(cr, out / "timeseries")
+    prov = provenance(
+        {
+            "parameter_sets": {cr.case.label: cr.params.provenance() for cr in results},
+            "design_file": head.design.origin,
+            "design_sha256": head.design.sha256,
+        }
+    )
+    doc = {
+        "study": "seed (Wang et al. 2013, Section 4)",
+        "headline_case": head.case.label,
+        "cases": {cr.case.label: cr.summary() for cr in results},
+        "regularization_sweep": {cr.case.label: cr.summary()["metrics"] for cr in regularization},
+        "provenance": prov,
+    }
+    _write_json(out / "metrics.json", doc)
+    (out / "design.toml").write_text(_design_text(head.design))
+    (out / "report.md").write_text(_report(head, results, regularization, prov, command, figures))
+    return doc
+
+
+def _report(head, results, regularization, prov, command, figures) -> str:
+    case = head.case
+    tp = head.trim_point
+    p = head.params
+    L = [
+        "# Seed study: adaptive finite-time fault-tolerant SMC (Wang et al. 2013, Section 4)",
+        "",
+    ]
+    if p.illustrative:
+        L += [
+            f"> **ILLUSTRATIVE model.** The headline runs use the parameter set `{p.name}`, "
+            "whose canard and elastic coupling coefficients are illustrative project choices "
+            "(the published flexible table is not public). No number below is a property "
+            "of the real vehicle.",
+            "",
+        ]
+    L += [
+        "## Provenance",
+        "",
+        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+        f"- command: `{command}`" if command else "- command: (library call)",
+        f"- design file: `{head.design.origin}` (sha256 `{head.design.sha256[:16]}...`), "
+        "copied to `design.toml`",
+    ]
+    for cr in results:
+        pv = cr.params.provenance()
+        L.append(
+            f"- case `{cr.case.label}`: parameter set `{pv['name']}` ({pv['origin']}, status "
+            f"{pv['status']}, sha256 `{pv['sha256'][:16]}...`)"
+        )
+    L += [
+        "",
+        "## Set-up",
+        "",
+        f"- trim: V = {tp.velocity:.0f} ft/s, h = {tp.altitude:.0f} ft, level "
+        f"(alpha = {math.degrees(tp.alpha):.3f} deg, delta_e = {math.degrees(tp.delta_e):.3f} "
+        f"deg, Phi = {tp.Phi:.4f}) on `{p.name}`",
+        f"- commands: +{case.delta_velocity:g} ft/s and +{case.delta_altitude:g} ft at t = 0 "
+        f"through the **{case.prefilter} prefilter** (omega_f = 0.06 rad/s, zeta_f = 0.95)",
+        f"- fault: E1 = {case.effectiveness[0]:g}, E2 = {case.effectiveness[1]:g} for "
+        f"t >= {case.t_fault:g} s, acting on the **{case.fault_location.replace('_', ' ')}**",
+        f"- {case.t_final:g} s of flight, controller sampled at {1.0 / case.sample_time:g} Hz "
+        "(zero-order hold), plant integrated by RK4 between samples",
+        "- controller: Table 1 gains and exponents from the design file; the derivative chain "
+        "and B come from the design model (no elastic terms in the forces, no elevator or "
+        "canard in lift and drag) of the same parameter set",
+        "",
+        "Cases:",
+        "",
+        "- `*-paper`: the paper's law as written;",
+        "- `*-calibrated`: the same law with the design model's derivative chain offset by its "
+        "value at the initial trim, where the truth's derivatives are zero (a constant "
+        "calibration that the paper does not use).",
+        "",
+        "## The paper's claims",
+        "",
+    ]
+    for cr in results:
+        L += [f"### `{cr.case.label}`", ""] + _claims_table(cr) + [""]
+    L += ["## Key numbers", ""] + _numbers_table(results) + [""]
+    th = head.metrics.get("adaptive", {})
+    L += [
+        "## theta_hat against the paper's reading of it",
+        "",
+        "With E_min = 0.7, mu = 1 - E_min = 0.3 and theta = 1/(1 - mu) = 1/0.7 = 1.4286. "
+        "The paper reads theta_hat of about 3 from its Fig. 3 and writes mu_hat = 0.67 and "
+        "e_mu = 0.7 - 0.67 = 0.03. theta_hat = 3 does give mu_hat = 1 - 1/3 = 0.67, but the "
+        "true mu is 0.3, not 0.7: the paper compares mu_hat with E_min. Read correctly, "
+        "theta_hat = 3 would be a 110 % overestimate of theta. With the leakage term "
+        "-eps0 theta_hat, theta_hat is an adaptive gain "
+        "whose equilibrium is psi ||s|| / eps0, not a consistent estimator of theta.",
+        "",
+        f"Here the headline run ends with theta_hat = {_fmt(th.get('theta_hat_final'), '.4g')}, "
+        f"which would imply E = 1/theta_hat = {_fmt(th.get('implied_effectiveness'), '.4g')} "
+        f"against the true E_min = {case.true_effectiveness:g} (true theta "
+        f"{1 / case.true_effectiveness:.4f}). theta_hat tracks the size of the sliding "
+        "variables and of psi, and the regularization sweep below shows it scaling with "
+        "epsilon: it is not an effectiveness estimate, and this study does not read one "
+        "from it.",
+        "",
+        "## Values the paper leaves out",
+        "",
+        "From the design file (its comments give the reasons):",
+        "",
+        "| key | value | reason |",
+        "| --- | --- | --- |",
+    ]
+    for row in design_choices(head.design):
+        L.append(f"| {row['key']} | {row['value']} | {row['reason']} |")
+    L += ["", "Chosen for the simulation:", "", "| item | value | reason |", "| --- | --- | --- |"]
+    for item, value, reason in SIMULATION_CHOICES:
+        L.append(f"| {item} | {value} | {reason} |")
+    L += ["", "## Rigid and flexible sets compared", ""]
+    L += _rigid_flexible(results)
+    if regularization:
+        L += ["", "## Effect of the s/||s|| regularization", ""]
+        L += [
+            "| epsilon | run | final e_V [ft/s] | final e_h [ft] | theta_hat(end) | "
+            "delta_e chattering [deg/s] | delta_e saturated [s] |",
+            "| --- | --- | --- | --- | --- | --- | --- |",
+        ]
+        for cr in regularization:
+            m = cr.metrics
+            de = m["inputs"]["delta_e"]
+            L.append(
+                f"| {cr.case.s_regularization:g} | "
+                f"{'completed' if cr.result.success else 'stopped: ' + cr.result.message} | "
+                f"{_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} | "
+                f"{_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} | "
+                f"{_fmt(m.get('adaptive', {}).get('theta_hat_final'))} | "
+                f"{_fmt(math.degrees(de['chattering_index_per_s']))} | "
+                f"{_fmt(de['saturated_time_s'])} |"
+            )
+        L += [
+            "",
+            "Inside the boundary layer the discontinuous term is a linear gain "
+            "(sigma_hat + v_hat)/epsilon on s; sampled at T it chatters once that gain times "
+            "T approaches 2. A thin layer (small epsilon) is the paper's idealization and is "
+            "what chatters here. See `fig6_regularization.png`.",
+        ]
+    L += ["", "## Figures", ""]
+    for name in figures:
+        L.append(f"- ![{name}]({name})")
+    L += [
+        "",
+        "## Files",
+        "",
+        "- `metrics.json`: every metric, claim and the provenance, per case;",
+        "- `timeseries/*.npz` (with metadata; `fahvctl.results.SimulationResult.load`) and "
+        "`timeseries/*.csv`, both every 10th controller sample (the metrics use every sample);",
+        "- `design.toml`: the design file used.",
+        "",
+    ]
+    return "\n".join(L)
+
+
+def _rigid_flexible(results) -> list[str]:
+    by = {cr.case.label: cr for cr in results}
+    lines = []
+    for variant in ("paper", "calibrated"):
+        pair = [cr for label, cr in by.items() if label.endswith(f"-{variant}")]
+        if len(pair) < 2:
+            continue
+        parts = []
+        for cr in pair:
+            m = cr.metrics
+            parts.append(
+                f"`{cr.case.label}`: "
+                + ("completed" if cr.result.success else f"stopped ({cr.result.message})")
+                + f", final e_V {_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} ft/s, "
+                f"final e_h {_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
+            )
+        lines.append(f"- {variant}: " + "; ".join(parts) + ".")
+    lines += [
+        "",
+        "The sets differ in what the design model leaves out. On the rigid set the elevator "
+        "produces lift (C_L^de delta_e is about half of the trim lift) and drag, and the "
+        "design model drops both, so the derivative chain the law computes is far from the "
+        "truth. The flexible set gangs a canard that cancels the elevator's lift, so only "
+        "the elevator and canard drag and the (illustrative) elastic forces remain as "
+        "mismatch. The paper's law has no term that removes a bias in the computed "
+        "derivatives: the integral surfaces settle where G = 0 is met by the *biased* "
+        "derivatives, which leaves a steady tracking error whose size is set by the "
+        "mismatch.",
+    ]
+    return lines
+
+
+def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict:
+    """Write the sample-time study's table (JSON, CSV), figure and a short report."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    label = results[0].params.name if results else ""
+    fig = study_plots.figure_sample_time(rows, label)
+    fig.savefig(out / "sample_time.png", dpi=110)
+    plt.close(fig)
+    prov = provenance(
+        {
+            "parameter_set": results[0].params.provenance() if results else None,
+            "design_file": results[0].design.origin if results else None,
+            "design_sha256": results[0].design.sha256 if results else None,
+        }
+    )
+    doc = {"rows": rows, "provenance": prov, "cases": [cr.case.as_dict() for cr in results]}
+    import csv
+
+    keys = sorted({k for r in rows for k in r})
+    with open(out / "sample_time.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    slopes = _slopes(rows)
+    L = [
+        "# Sample-time study",
+        "",
+        f"- command: `{command}`" if command else "- command: (library call)",
+        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+    ]
+    if results:
+        L.append(f"- parameter set: {results[0].params.label()}")
+        L.append(f"- design file: `{results[0].design.origin}`")
+        eps = results[0].case.s_regularization or results[0].design.s_regularization
+        L.append(f"- s/||s|| regularization epsilon: {eps:g}")
+    L += [
+        "",
+        "Quantities over the last 50 s of the seed manoeuvre (after the fault transient). "
+        "*Chattering*: the applied elevator sits on a limit in more than 1 % of those samples, "
+        "or its total variation exceeds 10 deg/s (a sampled boundary-layer limit cycle).",
+        "",
+        "| variant | T [ms] | run | chattering | RMS e_V [ft/s] | RMS e_h [ft] | RMS s_V | "
+        "RMS s_h | chattering Phi_c [1/s] | chattering delta_e [deg/s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        if not r["success"]:
+            L.append(f"| {r['variant']} | {1e3 * r['sample_time_s']:g} | diverged | | | | | | | |")
+            continue
+        L.append(
+            f"| {r['variant']} | {1e3 * r['sample_time_s']:g} | completed | "
+            f"{'yes' if r['chattering_regime'] else 'no'} | {_fmt(r['rms_e_V'])} | "
+            f"{_fmt(r['rms_e_h'])} | {_fmt(r['rms_s_V'])} | {_fmt(r['rms_s_h'])} | "
+            f"{_fmt(r['chattering_Phi_c_per_s'])} | "
+            f"{_fmt(math.degrees(r['chattering_delta_e_per_s']))} |"
+        )
+    stable = {}
+    for r in rows:
+        if r["success"]:
+            stable.setdefault(r["variant"], []).append(r)
+    for variant, rs in stable.items():
+        ok = [r for r in rs if not r["chattering_regime"]]
+        cyc = [r for r in rs if r["chattering_regime"]]
+        if cyc:
+            worst = min(1e3 * r["sample_time_s"] for r in cyc)
+            L += ["", f"- {variant}: chattering at T >= {worst:g} ms."]
+        if ok:
+            best = max(1e3 * r["sample_time_s"] for r in ok)
+            L.append(f"- {variant}: no chattering at T <= {best:g} ms.")
+    L += ["", "Log-log slopes against T (least squares over the runs without chattering):", ""]
+    for k, v in slopes.items():
+        L.append(f"- {k}: {_fmt(v, '.2f')}")
+    flat = [k for k, v in slopes.items() if abs(v) < 0.2]
+    if slopes and len(flat) == len(slopes):
+        L += [
+            "",
+            "Below the chattering threshold none of these quantities depends measurably on T "
+            "(every slope is below 0.2 in magnitude): the boundary layer epsilon, not the "
+            "sampling, sets the residuals. Above the threshold the sampled boundary layer "
+            "turns into a limit cycle. Pick T below the threshold for the chosen epsilon, "
+            "or raise epsilon (see the seed study's regularization sweep).",
+        ]
+    L += ["", "![sample_time.png](sample_time.png)", ""]
+    (out / "report.md").write_text("\n".join(L))
+    doc["slopes"] = slopes
+    _write_json(out / "sample_time.json", doc)
+    return doc
+
+
+def _slopes(rows) -> dict:  # noqa: C901
+    """Log-log slopes against T per variant, over the runs without chattering."""
+    out = {}
+    for variant in sorted({r["variant"] for r in rows}):
+        good = [r for r in rows if r["variant"] == variant and r["success"]
+                and not r["chattering_regime"]]  # fmt: skip
+        if len(good) < 2:
+            continue
+        T = np.log([r["sample_time_s"] for r in good])
+        for key in ("rms_e_V", "rms_e_h", "rms_s_V", "rms_s_h", "chattering_Phi_c_per_s",
+                    "chattering_delta_e_per_s"):  # fmt: skip
+            y = np.array([r[key] for r in good], dtype=float)
+            if np.all(y > 0):
+                out[f"{variant}: {key}"] = float(np.polyfit(T, np.log(y), 1)[0])
+    return out

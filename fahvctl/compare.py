@@ -1,0 +1,417 @@
+"""The comparative study: every controller in every scenario, on the fast engine.
+
+Computation only: this module designs the controllers, runs the simulations and computes
+metrics, constraint checks and rankings. :mod:`fahvctl.report_html` presents the result.
+
+Each controller is designed on the scenario's *nominal* parameter set at the scenario's
+initial trim; the simulated plant is the scenario's truth model (nominal, or with the
+aerodynamic uncertainty applied) with the scenario's actuator faults. A design that fails,
+or a run that diverges or raises, is recorded with its reason and time; the study carries on.
+
+Ranking (per scenario): completed runs first, ordered by the score
+``max|e_V| / 5 ft/s + max|e_h| / 10 ft`` (the Bryson maxima of the LQR design file, so one
+unit of score is "one acceptable deviation"); diverged runs after them, the later divergence
+first.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+import time as _time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from fahvctl.errors import InputError
+from fahvctl.metrics import summarize
+from fahvctl.scenarios import Scenario, builtin_scenarios, load_scenario
+
+__all__ = [
+    "CONTROLLERS",
+    "SCORE_SCALES",
+    "Run",
+    "Comparison",
+    "controller_names",
+    "run_comparison",
+]
+
+SCORE_SCALES = (5.0, 10.0)
+"""``(V [ft/s], h [ft])`` error scales of the ranking score."""
+
+
+def _design_path(name: str) -> Path:
+    from fahvctl.designs.design_files import DESIGN_DIR
+
+    return DESIGN_DIR / f"{name}.toml"
+
+
+def _lqr(tp):
+    from fahvctl.designs.lqr import lqr_controller
+
+    return lqr_controller(tp)
+
+
+def _lmi(tp):
+    from fahvctl.designs.lmi import lmi_controller
+
+    return lmi_controller(tp)
+
+
+def _slc(tp):
+    from fahvctl.designs.slc import slc_controller
+
+    return slc_controller(tp)
+
+
+def _smc(tp):
+    from fahvctl.designs.smc import smc_controller
+
+    return smc_controller("wang2013", tp)
+
+
+def _smc_trim(tp):
+    from fahvctl.designs.smc import smc_controller
+
+    return smc_controller("wang2013", tp, chain_offset="trim", name="afts-smc-trim")
+
+
+def _smc_frozen(tp):
+    from fahvctl.designs.ablations import frozen_adaptation_smc
+
+    return frozen_adaptation_smc(tp)
+
+
+def _smc_linear(tp):
+    from fahvctl.designs.ablations import linear_smc
+
+    return linear_smc(tp)
+
+
+CONTROLLERS: dict[str, tuple[Callable, str, str]] = {
+    "lqr": (_lqr, "lqr", "LQR + integral action, back-calculation anti-windup"),
+    "lmi": (_lmi, "lmi", "LMI robust state feedback, decay-rate certificate"),
+    "slc": (_slc, "slc", "sequential loop closure, command-filtered backstepping"),
+    "afts-smc": (_smc, "wang2013", "headline adaptive finite-time SMC, the paper's law"),
+    "afts-smc-trim": (
+        _smc_trim,
+        "wang2013",
+        "headline SMC with the trim calibration of its derivative chain",
+    ),
+    "afts-smc-frozen": (_smc_frozen, "wang2013", "ablation: afts-smc-trim, adaptation frozen"),
+    "linear-smc": (_smc_linear, "wang2013", "ablation: afts-smc-trim with linear surfaces"),
+}
+"""name -> (factory(trim_point) -> Controller, design file stem, description)."""
+
+
+def controller_names() -> tuple[str, ...]:
+    """Names accepted by :func:`run_comparison`."""
+    return tuple(CONTROLLERS)
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Run:
+    """One controller in one scenario.
+
+    Attributes
+    ----------
+    scenario, controller : str
+    success : bool
+        The run completed its horizon.
+    message : str
+        The engine's message, or why the design or the run failed.
+    diverged_at : float or None
+        Time the run stopped [s] when it did not complete.
+    result : SimulationResult or None
+        None when the design failed.
+    metrics : dict
+        :func:`fahvctl.metrics.summarize` plus ``constraints`` (saturation times [s],
+        alpha range [deg] and whether it stayed inside the parameter set's band).
+    score : float
+        Ranking score (``inf`` for a failed run).
+    design_seconds, run_seconds : float
+        Wall times.
+    """
+
+    scenario: str
+    controller: str
+    success: bool
+    message: str
+    diverged_at: float | None
+    result: object
+    metrics: dict
+    score: float
+    design_seconds: float
+    run_seconds: float
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class Comparison:
+    """The whole study.
+
+    Attributes
+    ----------
+    scenarios : tuple of Scenario
+    controllers : tuple of str
+    runs : tuple of Run
+        Scenario-major order.
+    rankings : dict
+        ``{scenario: [(rank, controller, score, reason), ...]}``.
+    t_final : float or None
+        Horizon override [s] (None: each scenario's own).
+    success : bool
+        At least one run completed.
+    message : str
+    provenance : dict
+        Versions, git commit, parameter sets (with their ILLUSTRATIVE flag), design and
+        scenario files with sha256.
+    """
+
+    scenarios: tuple
+    controllers: tuple
+    runs: tuple
+    rankings: dict
+    t_final: float | None
+    success: bool
+    message: str
+    provenance: dict
+
+    def run(self, scenario: str, controller: str) -> Run:
+        """The run of ``controller`` in ``scenario``."""
+        for r in self.runs:
+            if r.scenario == scenario and r.controller == controller:
+                return r
+        raise KeyError((scenario, controller))
+
+
+def _constraints(result, params) -> dict:
+    if result is None or result.time.size == 0:
+        return {}
+    alpha = np.asarray(result["alpha"])
+    lo, hi = params["alpha_min"], params["alpha_max"]
+    return {
+        "saturated_time_Phi_c_s": float(result.saturated_time.get("Phi_c", 0.0)),
+        "saturated_time_delta_e_s": float(result.saturated_time.get("delta_e", 0.0)),
+        "alpha_min_deg": math.degrees(float(np.nanmin(alpha))),
+        "alpha_max_deg": math.degrees(float(np.nanmax(alpha))),
+        "alpha_band_deg": [math.degrees(lo), math.degrees(hi)],
+        "alpha_within_band": bool(np.nanmin(alpha) >= lo and np.nanmax(alpha) <= hi),
+    }
+
+
+def _score(metrics: dict) -> float:
+    try:
+        ev = metrics["V_tracking"]["max_abs_error"]
+        eh = metrics["h_tracking"]["max_abs_error"]
+    except KeyError:
+        return math.inf
+    s = ev / SCORE_SCALES[0] + eh / SCORE_SCALES[1]
+    return float(s) if math.isfinite(s) else math.inf
+
+
+def _reason(run: Run) -> str:
+    if run.result is None:
+        return f"design failed: {run.message}"
+    if not run.success:
+        return f"diverged at t = {run.diverged_at:.4g} s ({run.message.split(': ', 1)[-1]})"
+    m = run.metrics
+    c = m.get("constraints", {})
+    text = (
+        f"peak |e_V| {m['V_tracking']['max_abs_error']:.3g} ft/s, "
+        f"peak |e_h| {m['h_tracking']['max_abs_error']:.3g} ft"
+    )
+    sat = c.get("saturated_time_Phi_c_s", 0.0) + c.get("saturated_time_delta_e_s", 0.0)
+    if sat > 0:
+        text += f", saturated {sat:.3g} s"
+    post = m["V_tracking"].get("post_fault_peak_error")
+    if post is not None:
+        text += (
+            f", post-fault peaks {post:.3g} ft/s / "
+            f"{m['h_tracking']['post_fault_peak_error']:.3g} ft"
+        )
+    return text
+
+
+def _rank(runs: Sequence[Run]) -> list:
+    done = sorted((r for r in runs if r.success), key=lambda r: r.score)
+    failed = sorted(
+        (r for r in runs if not r.success),
+        key=lambda r: -(r.diverged_at if r.diverged_at is not None else -1.0),
+    )
+    return [(i + 1, r.controller, r.score, _reason(r)) for i, r in enumerate(list(done) + failed)]
+
+
+def _sha256(path: Path) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def run_comparison(
+    scenarios: Sequence[str | Scenario] | None = None,
+    controllers: Sequence[str] | None = None,
+    *,
+    t_final: float | None = None,
+    sample_time: float = 1e-3,
+    record_every: int = 20,
+    progress: bool = True,
+) -> Comparison:
+    """Run the comparative study.
+
+    Parameters
+    ----------
+    scenarios : sequence of str or Scenario, optional
+        Scenario names, paths or objects (default: every built-in scenario).
+    controllers : sequence of str, optional
+        Names from :data:`CONTROLLERS` (default: all).
+    t_final : float, optional
+        Override of every scenario's duration [s] (a short horizon for tests).
+    sample_time : float, optional
+        Control period [s].
+    record_every : int, optional
+        Decimation of the recorded samples.
+    progress : bool, optional
+        Show a tqdm progress bar on stderr.
+
+    Returns
+    -------
+    Comparison
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        Unknown scenario or controller, or a non-positive ``t_final``.
+    """
+    from fahvctl.engine import _versions, simulate
+    from fahvctl.trim import trim
+
+    scen = [
+        s if isinstance(s, Scenario) else load_scenario(s)
+        for s in (scenarios or builtin_scenarios())
+    ]
+    names = list(controllers or CONTROLLERS)
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown:
+        raise InputError(f"unknown controller {unknown[0]!r}; available: {', '.join(CONTROLLERS)}")
+    if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
+        raise InputError(f"t_final must be positive, got {t_final!r}")
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(scen) * len(names), desc="compare", unit="run")
+    runs = []
+    param_sets = {}
+    for s in scen:
+        nominal = s.nominal_parameters()
+        truth = s.truth_parameters()
+        param_sets[s.name] = {
+            "nominal": nominal.provenance(),
+            "truth": truth.provenance(),
+            "label": truth.label(),
+            "illustrative": truth.illustrative,
+        }
+        tp = trim(s.velocity, s.altitude, 0.0, nominal)
+        truth_tp = trim(s.velocity, s.altitude, 0.0, truth) if s.uncertainty else tp
+        horizon = s.t_final if t_final is None else t_final
+        for name in names:
+            factory = CONTROLLERS[name][0]
+            t0 = _time.perf_counter()
+            ctrl, design_error = None, None
+            if not tp.success:
+                design_error = f"trim failed: {tp.message}"
+            else:
+                try:
+                    ctrl = factory(tp)
+                except Exception as exc:  # noqa: BLE001 - reported, the study carries on
+                    design_error = f"{type(exc).__name__}: {exc}"
+            t1 = _time.perf_counter()
+            result = None
+            if ctrl is not None:
+                x0 = truth_tp.states if truth_tp.success else tp.states
+                try:
+                    result = simulate(
+                        truth,
+                        ctrl,
+                        s.reference(),
+                        x0=x0,
+                        t_final=horizon,
+                        sample_time=sample_time,
+                        record_every=record_every,
+                        actuator=s.actuator(truth),
+                    )
+                except Exception as exc:  # noqa: BLE001 - reported, the study carries on
+                    design_error = f"run raised {type(exc).__name__}: {exc}"
+            t2 = _time.perf_counter()
+            if result is None:
+                runs.append(
+                    Run(
+                        scenario=s.name,
+                        controller=name,
+                        success=False,
+                        message=design_error or "no result",
+                        diverged_at=None,
+                        result=None,
+                        metrics={},
+                        score=math.inf,
+                        design_seconds=t1 - t0,
+                        run_seconds=t2 - t1,
+                    )  # fmt: skip
+                )
+            else:
+                fault_time = s.t_fault if s.t_fault is not None and s.t_fault < horizon else None
+                metrics = summarize(
+                    result, t_fault=fault_time, true_effectiveness=s.true_effectiveness
+                )
+                metrics["constraints"] = _constraints(result, truth)
+                stop = float(result.time[-1]) if result.time.size else 0.0
+                runs.append(
+                    Run(
+                        scenario=s.name,
+                        controller=name,
+                        success=bool(result.success),
+                        message=result.message,
+                        diverged_at=None if result.success else stop,
+                        result=result,
+                        metrics=metrics,
+                        score=_score(metrics) if result.success else math.inf,
+                        design_seconds=t1 - t0,
+                        run_seconds=t2 - t1,
+                    )  # fmt: skip
+                )
+            if bar is not None:
+                bar.update(1)
+    if bar is not None:
+        bar.close()
+    rankings = {s.name: _rank([r for r in runs if r.scenario == s.name]) for s in scen}
+    designs = {}
+    for name in names:
+        stem = CONTROLLERS[name][1]
+        path = _design_path(stem)
+        designs[name] = {
+            "description": CONTROLLERS[name][2],
+            "file": str(path),
+            "sha256": _sha256(path),
+        }
+    completed = sum(r.success for r in runs)
+    return Comparison(
+        scenarios=tuple(scen),
+        controllers=tuple(names),
+        runs=tuple(runs),
+        rankings=rankings,
+        t_final=t_final,
+        success=completed > 0,
+        message=f"{completed} of {len(runs)} runs completed",
+        provenance={
+            **_versions(),
+            "parameters": param_sets,
+            "designs": designs,
+            "scenarios": {s.name: {"file": s.origin, "sha256": s.sha256} for s in scen},
+            "sample_time": sample_time,
+            "record_every": record_every,
+            "score": "max|e_V| / 5 ft/s + max|e_h| / 10 ft (completed runs)",
+        },
+    )

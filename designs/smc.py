@@ -48,8 +48,8 @@ def _output_py(t, z, y, r, p):
     return out
 
 
-smc_deriv = controller_function(_deriv_py)
-smc_output = controller_function(_output_py)
+smc_deriv = controller_function(_deriv_py, depends_on=(law,))
+smc_output = controller_function(_output_py, depends_on=(law,))
 
 
 def law_parameters(

@@ -114,7 +114,12 @@ def smc_evaluate(z, y, r, p, dz, out):
         Destination for ``(Phi_c, delta_e)`` and :data:`DIAGNOSTIC_NAMES`.
     """
     chain = np.empty(11)
-    io_chain_into(y, p[P_VEHICLE:], chain)
+    if y[0] > 1.0:
+        io_chain_into(y, p[P_VEHICLE:], chain)
+    else:
+        # Not a flight state (python-control evaluates outputs at all-zero inputs while it
+        # resolves an interconnection): keep every output finite; B = 0 holds the trim.
+        chain[:] = 0.0
     # Tracking errors and their derivatives from the model's derivative chain.
     eV0 = y[0] - r[0]
     eV1 = chain[0] - p[P_OFFSET] - r[1]

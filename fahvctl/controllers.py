@@ -35,6 +35,7 @@ import numpy as np
 from numba import njit, types
 
 from fahvctl import physics
+from fahvctl.jitcache import compile_fresh
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct
@@ -77,7 +78,7 @@ CONTROLLER_FUNCTION_TYPE = types.FunctionType(CONTROLLER_SIGNATURE)
 """First-class numba function type the engine loop declares for controller functions."""
 
 
-def controller_function(pyfunc: Callable) -> Callable:
+def controller_function(pyfunc: Callable, depends_on: tuple = ()) -> Callable:
     """Compile a python function with the controller contract's signature.
 
     Parameters
@@ -85,6 +86,11 @@ def controller_function(pyfunc: Callable) -> Callable:
     pyfunc : callable
         ``pyfunc(t, z, y, r, p) -> ndarray`` written in numba-compatible python, defined at
         module level in a file (numba caches by file and name).
+    depends_on : tuple of modules, optional
+        Modules whose compiled functions ``pyfunc`` calls (a control law in another file).
+        The physics, the parameter layout and the generated input-output linearization are
+        always included. When any of their sources changes, the cached code is recompiled
+        (:mod:`fahvctl.jitcache`); numba alone would keep the stale callee.
 
     Returns
     -------
@@ -100,7 +106,16 @@ def controller_function(pyfunc: Callable) -> Callable:
     ...     return np.zeros(0)
     >>> f = controller_function(_zero_state)  # doctest: +SKIP
     """
-    return njit(CONTROLLER_SIGNATURE, cache=True, error_model="numpy")(pyfunc)
+    import inspect
+
+    from fahvctl import _iolin_generated, layout, physics
+
+    files = [inspect.getfile(pyfunc), physics.__file__, layout.__file__]
+    files += [_iolin_generated.__file__] + [m.__file__ for m in depends_on]
+    name = f"{pyfunc.__module__}.{pyfunc.__qualname__}"
+    return compile_fresh(
+        lambda: njit(CONTROLLER_SIGNATURE, cache=True, error_model="numpy")(pyfunc), name, files
+    )
 
 
 def _plain(value):

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import copyreg
 import dataclasses
-import hashlib
 import importlib.metadata
 import math
 import os
@@ -57,6 +56,7 @@ from fahvctl.controllers import (
     REFERENCE_NAMES,
     Controller,
 )
+from fahvctl.jitcache import compile_fresh
 from fahvctl.parameters import VehicleParameters, resolve_parameters
 from fahvctl.references import REFERENCE_FUNCTION_TYPE, Reference
 from fahvctl.results import STATUS_MESSAGES, SimulationResult
@@ -262,9 +262,6 @@ def _compile_loop():
     return njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")(_loop_py)
 
 
-_loop = _compile_loop()
-
-
 # --- cache freshness ----------------------------------------------------------------------
 # numba invalidates a cached function when *its own* source file changes, not when a callee
 # compiled into it (physics.rhs_into, actuators.actuate, the layout constants) changes. The
@@ -280,46 +277,7 @@ _CACHE_DEPENDENCIES = (
 )
 
 
-def _dependency_digest() -> str:
-    digest = hashlib.sha256()
-    for path in _CACHE_DEPENDENCIES:
-        digest.update(Path(path).read_bytes())
-    return digest.hexdigest()
-
-
-def _stale_cache_stamp(dispatcher) -> tuple[bool, Path | None, str]:
-    """Whether ``dispatcher`` was loaded from a cache that predates its callees' sources.
-
-    Returns
-    -------
-    tuple
-        ``(stale, stamp_path, digest)``; ``stamp_path`` is None when there is no cache.
-    """
-    cache_path = getattr(getattr(dispatcher, "_cache", None), "_cache_path", None)
-    digest = _dependency_digest()
-    if cache_path is None:
-        return False, None, digest
-    stamp = Path(cache_path) / "simulate._loop.deps.sha256"
-    try:
-        previous = stamp.read_text().strip()
-    except OSError:
-        previous = None
-    loaded_from_cache = sum(dispatcher.stats.cache_misses.values()) == 0
-    if previous == digest:
-        return False, None, digest
-    return loaded_from_cache, stamp, digest
-
-
-_stale, _stamp, _digest = _stale_cache_stamp(_loop)
-if _stale:
-    _loop._cache.flush()  # forget the stale entry, then compile afresh (and re-cache)
-    _loop = _compile_loop()
-if _stamp is not None:
-    try:
-        _stamp.write_text(_digest)
-    except OSError:
-        pass
-del _stale, _stamp, _digest
+_loop = compile_fresh(_compile_loop, "engine._loop", _CACHE_DEPENDENCIES)
 
 
 # --- pickling of parameter sets (for worker processes) ------------------------------------

@@ -1,0 +1,63 @@
+"""numba's on-disk cache, made safe against stale callees.
+
+numba invalidates a cached function when *its own* source file changes, but not when a
+function compiled into it changes (the physics, the generated input-output linearization,
+a control law in another module). Such a cache silently keeps the old code. :func:`compile_fresh`
+compiles with ``cache=True`` and keeps, beside the cache, a digest of the sources the function
+depends on; when the digest changes it flushes the stale entry and compiles again, once.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Iterable
+from pathlib import Path
+
+__all__ = ["compile_fresh", "source_digest"]
+
+
+def source_digest(paths: Iterable[str | Path]) -> str:
+    """SHA-256 over the bytes of the given source files, in order."""
+    digest = hashlib.sha256()
+    for path in paths:
+        digest.update(Path(path).read_bytes())
+    return digest.hexdigest()
+
+
+def compile_fresh(compile_fn: Callable, name: str, dependencies: Iterable[str | Path]):
+    """Compile with ``compile_fn()`` (an eager ``njit(sig, cache=True)(f)``), recompiling if
+    the cached code predates the sources in ``dependencies``.
+
+    Parameters
+    ----------
+    compile_fn : callable
+        Returns a compiled numba dispatcher; called once, or twice if the cache was stale.
+    name : str
+        Unique name for the digest stamp (e.g. the function's qualified name).
+    dependencies : iterable of path
+        Source files compiled into the function.
+
+    Returns
+    -------
+    numba dispatcher
+    """
+    dispatcher = compile_fn()
+    cache_path = getattr(getattr(dispatcher, "_cache", None), "_cache_path", None)
+    if cache_path is None:
+        return dispatcher
+    digest = source_digest(dependencies)
+    stamp = Path(cache_path) / f"{name}.deps.sha256"
+    try:
+        previous = stamp.read_text().strip()
+    except OSError:
+        previous = None
+    if previous != digest:
+        loaded_from_cache = sum(dispatcher.stats.cache_misses.values()) == 0
+        if loaded_from_cache:
+            dispatcher._cache.flush()  # forget the stale entry, compile afresh and re-cache
+            dispatcher = compile_fn()
+        try:
+            stamp.write_text(digest)
+        except OSError:
+            pass
+    return dispatcher

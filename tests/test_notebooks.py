@@ -13,10 +13,12 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS = [
     "notebooks/01-model-trim-linearization.ipynb",
     "notebooks/02-gain-selection.ipynb",
+    "notebooks/03-seed-reproduction.ipynb",
 ]
 TIMEOUT_S = 300
 
 EXPECTED_TEXT = {
+    "notebooks/03-seed-reproduction.ipynb": ["re-simulation under a second: OK", "[holds]"],
     "notebooks/01-model-trim-linearization.ipynb": ["45 of 45 points trimmed", "UNSTABLE"],
     # the counter-example of the reading notes must show up as a failed monic test
     "notebooks/02-gain-selection.ipynb": ["while the monic test FAILS", "=> all checks pass"],

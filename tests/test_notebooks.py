@@ -14,6 +14,7 @@ NOTEBOOKS = [
     "notebooks/01-model-trim-linearization.ipynb",
     "notebooks/02-gain-selection.ipynb",
     "notebooks/03-seed-reproduction.ipynb",
+    "notebooks/04-comparative-study.ipynb",
 ]
 TIMEOUT_S = 300
 

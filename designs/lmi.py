@@ -403,30 +403,14 @@ def lmi_controller(
     sol = solution if solution is not None else solve_lmi(trim_point, design)
     if not sol.success:
         raise ResultFailure(f"LMI design failed: {sol.message}")
-    prm = trim_point.params
-    limits = ((prm["Phi_min"], prm["Phi_max"]), (prm["delta_e_min"], prm["delta_e_max"]))
-    p = law.pack(trim_point, sol.gain, input_limits=limits, tracking_time=design["tracking_time"])
-    return Controller(
+    return law.controller(
+        trim_point,
+        sol.gain,
         name=name,
-        deriv=law.deriv,
-        output=law.output,
-        params=p,
-        z0=np.zeros(2),
-        state_names=law.STATE_NAMES,
-        diagnostic_names=law.DIAGNOSTIC_NAMES,
-        provenance={
-            "design": "fahvctl.designs.lmi",
-            "method": "cvxpy SDP: common quadratic Lyapunov function, decay rate, minimum "
-            "gain bound, over trims and aerodynamic-uncertainty vertices (reduced state)",
-            "design_file": design["file"],
-            "trim": {
-                "velocity": trim_point.velocity,
-                "altitude": trim_point.altitude,
-                "gamma": trim_point.gamma,
-                "parameters": prm.provenance(),
-            },
-            "certificate": sol.certificate(),
-            "gain": sol.gain.tolist(),
-            "gain_state_order": list(law.GAIN_STATE_NAMES),
-        },
+        tracking_time=design["tracking_time"],
+        design="fahvctl.designs.lmi",
+        method="cvxpy SDP: common quadratic Lyapunov function, decay rate, minimum "
+        "gain bound, over trims and aerodynamic-uncertainty vertices (reduced state)",
+        design_file=design["file"],
+        extra={"certificate": sol.certificate()},
     )

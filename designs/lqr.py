@@ -138,32 +138,15 @@ def lqr_controller(
     if not trim_point.success:
         raise ValueError(f"cannot design at a failed trim: {trim_point.message}")
     K, poles, _, _ = lqr_gain(trim_point, design)
-    prm = trim_point.params
-    limits = ((prm["Phi_min"], prm["Phi_max"]), (prm["delta_e_min"], prm["delta_e_max"]))
     tt = design["tracking_time"] if anti_windup else np.inf
-    p = law.pack(trim_point, K, input_limits=limits, tracking_time=tt)
-    return Controller(
+    return law.controller(
+        trim_point,
+        K,
         name=name or ("lqr" if anti_windup else "lqr-noaw"),
-        deriv=law.deriv,
-        output=law.output,
-        params=p,
-        z0=np.zeros(2),
-        state_names=law.STATE_NAMES,
-        diagnostic_names=law.DIAGNOSTIC_NAMES,
-        provenance={
-            "design": "fahvctl.designs.lqr",
-            "method": "ct.lqr with integral_action on V and h (13-state linearization), "
-            "Bryson weights, back-calculation anti-windup",
-            "design_file": design["file"],
-            "trim": {
-                "velocity": trim_point.velocity,
-                "altitude": trim_point.altitude,
-                "gamma": trim_point.gamma,
-                "parameters": prm.provenance(),
-            },
-            "anti_windup_tracking_time_s": None if np.isinf(tt) else tt,
-            "closed_loop_poles_max_real": float(np.max(np.real(poles))),
-            "gain": K.tolist(),
-            "gain_state_order": list(law.GAIN_STATE_NAMES),
-        },
+        tracking_time=tt,
+        design="fahvctl.designs.lqr",
+        method="ct.lqr with integral_action on V and h (13-state linearization), "
+        "Bryson weights, back-calculation anti-windup",
+        design_file=design["file"],
+        extra={"closed_loop_poles_max_real": float(np.max(np.real(poles)))},
     )

@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from fahvctl import physics
-from fahvctl.controllers import controller_function
+from fahvctl.controllers import Controller, controller_function
 
 __all__ = [
     "N_PARAMETERS",
@@ -143,3 +143,66 @@ def pack(trim_point, gain, *, input_limits, tracking_time: float) -> np.ndarray:
     p[P_UMIN : P_UMIN + 2] = (lo0, lo1)
     p[P_UMAX : P_UMAX + 2] = (hi0, hi1)
     return p
+
+
+def controller(
+    trim_point,
+    gain,
+    *,
+    name: str,
+    tracking_time: float,
+    design: str,
+    method: str,
+    design_file,
+    extra=None,
+) -> Controller:
+    """A :class:`~fahvctl.controllers.Controller` running this law with ``gain``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Trim the gain was designed at (states, inputs and the parameter set's input limits).
+    gain : ndarray, shape (2, 15)
+        Gain in :data:`GAIN_STATE_NAMES` order.
+    name : str
+        Controller name.
+    tracking_time : float
+        Anti-windup tracking time constant [s]; ``inf`` turns anti-windup off.
+    design, method : str
+        Provenance: the design module and how the gain was computed.
+    design_file : Mapping
+        Provenance of the design file (path and sha256).
+    extra : Mapping, optional
+        More provenance entries.
+
+    Returns
+    -------
+    Controller
+    """
+    prm = trim_point.params
+    limits = ((prm["Phi_min"], prm["Phi_max"]), (prm["delta_e_min"], prm["delta_e_max"]))
+    provenance = {
+        "design": design,
+        "method": method,
+        "design_file": design_file,
+        "trim": {
+            "velocity": trim_point.velocity,
+            "altitude": trim_point.altitude,
+            "gamma": trim_point.gamma,
+            "parameters": prm.provenance(),
+        },
+        "anti_windup_tracking_time_s": None if np.isinf(tracking_time) else tracking_time,
+        "gain": np.asarray(gain).tolist(),
+        "gain_state_order": list(GAIN_STATE_NAMES),
+        **(extra or {}),
+    }
+    return Controller(
+        name=name,
+        deriv=deriv,
+        output=output,
+        params=pack(trim_point, gain, input_limits=limits, tracking_time=tracking_time),
+        z0=np.zeros(2),
+        state_names=STATE_NAMES,
+        diagnostic_names=DIAGNOSTIC_NAMES,
+        provenance=provenance,
+    )

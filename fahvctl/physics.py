@@ -90,6 +90,22 @@ _JIT_INLINE = {**_JIT, "inline": "always"}
 
 
 @njit(**_JIT_INLINE)
+def _modal_force(p, base, alpha, delta_e, delta_c, eta1, eta2, eta3):
+    """Generalized force of one elastic mode; its 8 coefficients start at ``p[base]`` in the
+    layout order a2, a, de, dc, 0, eta1, eta2, eta3 (:mod:`fahvctl.layout`)."""
+    return (
+        p[base] * alpha * alpha
+        + p[base + 1] * alpha
+        + p[base + 2] * delta_e
+        + p[base + 3] * delta_c
+        + p[base + 4]
+        + p[base + 5] * eta1
+        + p[base + 6] * eta2
+        + p[base + 7] * eta3
+    )
+
+
+@njit(**_JIT_INLINE)
 def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
     """Dynamic pressure, forces, moment and generalized modal forces.
 
@@ -162,36 +178,9 @@ def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
     lift = qs * cl
     drag = qs * cd
     moment = p[ix.THRUST_MOMENT_ARM] * thrust + qs * p[ix.MEAN_CHORD] * cm
-    n1 = (
-        p[ix.N1_A2] * a2
-        + p[ix.N1_A] * alpha
-        + p[ix.N1_DE] * delta_e
-        + p[ix.N1_DC] * delta_c
-        + p[ix.N1_0]
-        + p[ix.N1_ETA1] * eta1
-        + p[ix.N1_ETA2] * eta2
-        + p[ix.N1_ETA3] * eta3
-    )
-    n2 = (
-        p[ix.N2_A2] * a2
-        + p[ix.N2_A] * alpha
-        + p[ix.N2_DE] * delta_e
-        + p[ix.N2_DC] * delta_c
-        + p[ix.N2_0]
-        + p[ix.N2_ETA1] * eta1
-        + p[ix.N2_ETA2] * eta2
-        + p[ix.N2_ETA3] * eta3
-    )
-    n3 = (
-        p[ix.N3_A2] * a2
-        + p[ix.N3_A] * alpha
-        + p[ix.N3_DE] * delta_e
-        + p[ix.N3_DC] * delta_c
-        + p[ix.N3_0]
-        + p[ix.N3_ETA1] * eta1
-        + p[ix.N3_ETA2] * eta2
-        + p[ix.N3_ETA3] * eta3
-    )
+    n1 = _modal_force(p, ix.N1_A2, alpha, delta_e, delta_c, eta1, eta2, eta3)
+    n2 = _modal_force(p, ix.N2_A2, alpha, delta_e, delta_c, eta1, eta2, eta3)
+    n3 = _modal_force(p, ix.N3_A2, alpha, delta_e, delta_c, eta1, eta2, eta3)
     return qbar, lift, drag, thrust, moment, n1, n2, n3, delta_c
 
 
@@ -365,6 +354,7 @@ def symbolic(namespace):
     """
     env = dict(globals())
     env.update({k: namespace[k] for k in ("sin", "cos", "exp")})
+    env["_modal_force"] = types.FunctionType(_modal_force.py_func.__code__, env, "_modal_force")
     sym_forces = types.FunctionType(forces.py_func.__code__, env, "forces")
     env["forces"] = sym_forces
     sym_derivatives = types.FunctionType(derivatives.py_func.__code__, env, "derivatives")

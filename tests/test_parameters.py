@@ -27,6 +27,11 @@ def test_layout_constants_match_names():
     # Oracle: the index constants are the positions in PARAMETER_NAMES.
     for i, name in enumerate(layout.PARAMETER_NAMES):
         assert getattr(layout, name.upper()) == i
+    # physics._modal_force reads each mode's 8 coefficients as one contiguous block.
+    for i in (1, 2, 3):
+        block = [f"N{i}_{k}" for k in ("a2", "a", "de", "dc", "0", "eta1", "eta2", "eta3")]
+        start = getattr(layout, f"N{i}_A2")
+        assert list(layout.PARAMETER_NAMES[start : start + 8]) == block
 
 
 def test_every_coefficient_has_provenance(flexible):

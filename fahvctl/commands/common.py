@@ -8,7 +8,13 @@ import sys
 
 from fahvctl.parameters import VehicleParameters, load_parameters
 
-__all__ = ["add_model_argument", "model_from_args", "print_json", "finite_float"]
+__all__ = [
+    "add_condition_arguments",
+    "add_model_argument",
+    "model_from_args",
+    "print_json",
+    "finite_float",
+]
 
 
 def add_model_argument(parser, default: str = "flexible") -> None:
@@ -44,3 +50,15 @@ def print_json(obj) -> None:
     """Print JSON to stdout (sorted keys, indented)."""
     json.dump(obj, sys.stdout, indent=2, sort_keys=True)
     sys.stdout.write("\n")
+
+
+def add_condition_arguments(parser) -> None:
+    """Add the flight condition (``--velocity``, ``--altitude``, ``--gamma-deg``), ``--model``
+    and ``--json``."""
+    parser.add_argument("--velocity", type=finite_float, required=True, help="airspeed [ft/s]")
+    parser.add_argument("--altitude", type=finite_float, required=True, help="altitude [ft]")
+    parser.add_argument(
+        "--gamma-deg", type=finite_float, default=0.0, help="flight-path angle [deg]"
+    )
+    add_model_argument(parser)
+    parser.add_argument("--json", action="store_true", help="print JSON")

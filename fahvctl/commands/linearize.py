@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 import sys
 
-from fahvctl.commands.common import add_model_argument, finite_float, model_from_args, print_json
+from fahvctl.commands.common import add_condition_arguments, model_from_args, print_json
 from fahvctl.linearize import linearize
 from fahvctl.trim import trim
 
@@ -13,11 +13,7 @@ from fahvctl.trim import trim
 def register(sub) -> None:
     """Add the ``linearize`` subcommand."""
     p = sub.add_parser("linearize", help="linearize at a trim; poles, modes and zeros")
-    p.add_argument("--velocity", type=finite_float, required=True, help="airspeed [ft/s]")
-    p.add_argument("--altitude", type=finite_float, required=True, help="altitude [ft]")
-    p.add_argument("--gamma-deg", type=finite_float, default=0.0, help="flight-path angle [deg]")
-    add_model_argument(p)
-    p.add_argument("--json", action="store_true", help="print JSON")
+    add_condition_arguments(p)
     p.set_defaults(func=run)
 
 

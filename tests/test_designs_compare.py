@@ -206,7 +206,11 @@ def test_scenario_errors_name_the_key(tmp_path, edit, key):
 
 def _cli(*args):
     return subprocess.run(
-        [sys.executable, "-m", "fahvctl.cli", *args], capture_output=True, text=True, timeout=300
+        [sys.executable, "-m", "fahvctl.cli", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=Path(__file__).parent,  # not the repository root: its fahvctl/ would shadow
     )
 
 

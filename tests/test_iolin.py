@@ -9,6 +9,7 @@ from the same state with different constant inputs (relative degrees).
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -42,7 +43,13 @@ def test_generated_module_is_fresh():
 
 def test_runtime_does_not_import_sympy():
     code = "import sys, fahvctl.iolin; print('sympy' in sys.modules)"
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    out = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).parent,  # test the installed package, not the source tree's
+    )
     assert out.stdout.strip() == "False"
 
 

@@ -7,25 +7,12 @@ in the same process. Not a test.
 """
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 from numba import njit
+from timing import per_call  # benchmarks/timing.py, beside this script
 
 from fahvctl import __version__, iolin, physics, trim
-
-
-def per_call(fn, calls, repeats):
-    """Median seconds per call over `repeats` batches of `calls` calls."""
-    fn()  # warm-up (and compile)
-    samples = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        for _ in range(calls):
-            fn()
-        samples.append((time.perf_counter() - t0) / calls)
-    return statistics.median(samples)
 
 
 @njit(cache=False)

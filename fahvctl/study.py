@@ -37,6 +37,7 @@ __all__ = [
     "regularization_cases",
     "sample_time_cases",
     "sample_time_table",
+    "model_tag",
 ]
 
 PREFILTERS = ("second-order", "fifth-order")
@@ -405,7 +406,7 @@ def seed_cases(
     models = [model] + ([other_model] if other_model and other_model != model else [])
     cases = []
     for m in models:
-        tag = _model_tag(m)
+        tag = model_tag(m)
         cases.append(SeedCase(label=f"{tag}-paper", model=m, chain_offset="none", **common))
         cases.append(SeedCase(label=f"{tag}-calibrated", model=m, chain_offset="trim", **common))
     return cases
@@ -479,7 +480,8 @@ def sample_time_table(results: Sequence[CaseResult], window: float = 50.0) -> li
     return rows
 
 
-def _model_tag(model: str) -> str:
+def model_tag(model: str) -> str:
+    """Short label of a parameter set for case names (``parker2007-rigid`` -> ``rigid``)."""
     name = str(model)
     if name.endswith(".toml"):
         from pathlib import Path

@@ -142,7 +142,7 @@ def run_sample_time(args) -> int:
     cases = []
     for v in variants:
         base = study.SeedCase(
-            label=f"{study._model_tag(args.model)}-{v}",
+            label=f"{study.model_tag(args.model)}-{v}",
             model=args.model,
             design=args.design,
             t_final=args.t_final,

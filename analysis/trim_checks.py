@@ -1,9 +1,9 @@
 """Checks of a trim solution: residual, input limits, the fits' alpha range, and B at the trim.
 
 B is the input matrix of the design model's input-output linearization
-(:mod:`fahvctl.iolin`) evaluated at the trim state. Its condition number is unit-dependent
+(:mod:`fahvctl.model.iolin`) evaluated at the trim state. Its condition number is unit-dependent
 (Phi_c [-], delta_e [rad], V''' [ft/s^3], h'''' [ft/s^4]); over the whole default envelope
-of both shipped parameter sets it stays below about 60 (``fahvctl.iolin.input_matrix_map``),
+of both shipped parameter sets it stays below about 60 (``fahvctl.model.iolin.input_matrix_map``),
 so :data:`COND_B_MAX` = 1e3 flags a trim only where B approaches singularity.
 """
 
@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import math
 
-from fahvctl import iolin
 from fahvctl.analysis.checks import CheckResult
-from fahvctl.trim import RESIDUAL_TOLERANCE, TrimPoint
+from fahvctl.model import iolin
+from fahvctl.model.trim import RESIDUAL_TOLERANCE, TrimPoint
 
 __all__ = ["COND_B_MAX", "trim_checks"]
 
@@ -27,7 +27,7 @@ def trim_checks(tp: TrimPoint, *, cond_max: float = COND_B_MAX) -> tuple[CheckRe
     Parameters
     ----------
     tp : TrimPoint
-        From :func:`fahvctl.trim.trim`.
+        From :func:`fahvctl.model.trim.trim`.
     cond_max : float, optional
         Largest acceptable cond B.
 
@@ -39,7 +39,7 @@ def trim_checks(tp: TrimPoint, *, cond_max: float = COND_B_MAX) -> tuple[CheckRe
 
     Examples
     --------
-    >>> from fahvctl.trim import trim
+    >>> from fahvctl.model.trim import trim
     >>> [c.passed for c in trim_checks(trim(7710.0, 85000.0, params="flexible"))]
     [True, True, True, True]
     """

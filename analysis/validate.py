@@ -53,7 +53,7 @@ class ValidationReport:
 def resolve_model(design: Design) -> str:
     """The parameter set named by ``operating_point.model``: a built-in name, or a path taken
     relative to the design file's folder."""
-    from fahvctl.parameters import builtin_sets
+    from fahvctl.model.parameters import builtin_sets
 
     model = design.model
     if model in builtin_sets() or design.origin.startswith("builtin:"):
@@ -80,7 +80,7 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
 
     Raises
     ------
-    fahvctl.parameters.ParameterError
+    fahvctl.model.parameters.ParameterError
         If ``trim`` and the operating point's parameter set cannot be loaded.
 
     Examples
@@ -140,8 +140,8 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
         )
     if trim:
         from fahvctl.analysis.trim_checks import trim_checks
-        from fahvctl.parameters import load_parameters
-        from fahvctl.trim import trim as trim_at
+        from fahvctl.model.parameters import load_parameters
+        from fahvctl.model.trim import trim as trim_at
 
         params = load_parameters(resolve_model(d))
         checks += trim_checks(trim_at(d.velocity, d.altitude, d.gamma, params))

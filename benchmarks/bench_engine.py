@@ -39,8 +39,8 @@ import time
 t0 = time.perf_counter()
 from fahvctl import trim
 from fahvctl.designs.lqr_integral import design
-from fahvctl.references import prefilter_reference
-from fahvctl.engine import simulate
+from fahvctl.sim.references import prefilter_reference
+from fahvctl.sim.engine import simulate
 t_import = time.perf_counter() - t0
 tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
 ctrl = design(tp, schedule_dynamic_pressure=True)
@@ -56,7 +56,7 @@ print(f"{t_import:.3f} {t_sim:.3f} {time.perf_counter() - t0:.3f}")
 def _setup():
     from fahvctl import trim
     from fahvctl.designs.lqr_integral import design
-    from fahvctl.references import prefilter_reference
+    from fahvctl.sim.references import prefilter_reference
 
     tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
     ctrl = design(tp, schedule_dynamic_pressure=True)
@@ -102,8 +102,8 @@ def main(argv=None) -> int:
 
     import numpy as np
 
-    from fahvctl.engine import simulate
-    from fahvctl.reference_path import reference_response
+    from fahvctl.sim.engine import simulate
+    from fahvctl.sim.reference_path import reference_response
 
     tp, ctrl, ref = _setup()
     print(f"fahvctl engine benchmark: {T_FINAL:.0f} s closed loop, flexible plant, {ctrl.name}")

@@ -12,7 +12,8 @@ import numpy as np
 from numba import njit
 from timing import per_call  # benchmarks/timing.py, beside this script
 
-from fahvctl import __version__, iolin, physics, trim
+from fahvctl import __version__, trim
+from fahvctl.model import iolin, physics
 
 
 @njit(cache=False)

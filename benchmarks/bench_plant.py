@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit
 from timing import per_call  # benchmarks/timing.py, beside this script
 
-from fahvctl import __version__, physics, plant_system, trim
+from fahvctl import __version__, plant_system, trim
+from fahvctl.model import physics
 
 
 @njit(cache=False)

@@ -32,9 +32,9 @@ import numpy as np
 
 def setup():
     from fahvctl import trim
-    from fahvctl.actuators import loss_of_effectiveness
     from fahvctl.designs.smc import smc_controller
-    from fahvctl.references import prefilter_reference
+    from fahvctl.sim.actuators import loss_of_effectiveness
+    from fahvctl.sim.references import prefilter_reference
 
     tp = trim(7710.0, 85000.0, 0.0, "flexible", throw=True)
     ctrl = smc_controller("wang2013", tp)
@@ -61,8 +61,8 @@ def main():
     args = ap.parse_args()
 
     from fahvctl import __version__
-    from fahvctl.engine import simulate
-    from fahvctl.reference_path import reference_response
+    from fahvctl.sim.engine import simulate
+    from fahvctl.sim.reference_path import reference_response
 
     tp, ctrl, ref, act = setup()
     T = args.t_final

@@ -24,10 +24,10 @@ from __future__ import annotations
 import dataclasses
 from fractions import Fraction
 
-from fahvctl.controllers import Controller
 from fahvctl.designs.smc import smc_controller
 from fahvctl.designs.smc_design import Design, load_design
-from fahvctl.trim import TrimPoint
+from fahvctl.model.trim import TrimPoint
+from fahvctl.sim.controllers import Controller
 
 __all__ = ["linear_design", "frozen_adaptation_smc", "linear_smc"]
 

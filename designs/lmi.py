@@ -24,14 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-from fahvctl import physics
-from fahvctl.controllers import Controller
 from fahvctl.designs import statefeedback as law
 from fahvctl.designs.design_files import read_design_file
 from fahvctl.errors import InputError
-from fahvctl.linearize import jacobians
-from fahvctl.parameters import load_parameters
-from fahvctl.trim import TrimPoint, trim
+from fahvctl.model import physics
+from fahvctl.model.linearize import jacobians
+from fahvctl.model.parameters import load_parameters
+from fahvctl.model.trim import TrimPoint, trim
+from fahvctl.sim.controllers import Controller
 
 __all__ = [
     "REDUCED_STATES",

@@ -16,12 +16,12 @@ from pathlib import Path
 import control as ct
 import numpy as np
 
-from fahvctl import physics
-from fahvctl.controllers import Controller
 from fahvctl.designs import statefeedback as law
 from fahvctl.designs.design_files import read_design_file
-from fahvctl.linearize import linearize
-from fahvctl.trim import TrimPoint, trim
+from fahvctl.model import physics
+from fahvctl.model.linearize import linearize
+from fahvctl.model.trim import TrimPoint, trim
+from fahvctl.sim.controllers import Controller
 
 __all__ = ["load_lqr_design", "lqr_gain", "lqr_controller"]
 

@@ -21,10 +21,10 @@ from types import MappingProxyType
 import control as ct
 import numpy as np
 
-from fahvctl import layout, physics
-from fahvctl.controllers import Controller, controller_function
-from fahvctl.linearize import linearize
-from fahvctl.trim import TrimPoint, trim
+from fahvctl.model import layout, physics
+from fahvctl.model.linearize import linearize
+from fahvctl.model.trim import TrimPoint, trim
+from fahvctl.sim.controllers import Controller, controller_function
 
 __all__ = ["DEFAULT_MAX_DEVIATIONS", "DEFAULT_MAX_INPUTS", "design"]
 

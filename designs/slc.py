@@ -3,7 +3,7 @@
 Velocity by dynamic inversion through ``Phi``; altitude -> flight-path angle -> pitch attitude
 -> pitch rate -> elevator by backstepping, each virtual control passed through a second-order
 command filter that supplies its value and derivative. The forces come from
-:func:`fahvctl.physics.forces` evaluated with the *design-model* parameter vector (no elastic
+:func:`fahvctl.model.physics.forces` evaluated with the *design-model* parameter vector (no elastic
 forces, no elevator and canard lift and drag), stored in the controller's parameter vector
 from :data:`P_VEHICLE` on; nothing here restates the physics. See ``designs/slc.toml`` for the
 loop structure and the bandwidth choices.
@@ -24,11 +24,11 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from fahvctl import layout as ix
-from fahvctl import physics
-from fahvctl.controllers import Controller, controller_function
 from fahvctl.designs.design_files import read_design_file
-from fahvctl.trim import TrimPoint, trim
+from fahvctl.model import layout as ix
+from fahvctl.model import physics
+from fahvctl.model.trim import TrimPoint, trim
+from fahvctl.sim.controllers import Controller, controller_function
 
 __all__ = [
     "STATE_NAMES",

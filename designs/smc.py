@@ -1,8 +1,8 @@
 """The adaptive finite-time fault-tolerant SMC of the seed paper, as a fahvctl controller.
 
 :func:`smc_controller` turns a design file (:mod:`fahvctl.designs.smc_design`) and a trim into
-a :class:`~fahvctl.controllers.Controller`; the law itself is :mod:`fahvctl.designs.smc_law`.
-The engine and the python-control wrapper (:func:`fahvctl.controllers.controller_system`) run
+a :class:`~fahvctl.sim.controllers.Controller`; the law itself is :mod:`fahvctl.designs.smc_law`.
+The engine and the python-control wrapper (:func:`fahvctl.sim.controllers.controller_system`) run
 the same two compiled functions. Two ablations come from the same law by flags:
 
 - ``adapt=False`` freezes theta_hat and v_hat at their initial values;
@@ -20,18 +20,18 @@ from types import MappingProxyType
 
 import numpy as np
 
-from fahvctl.controllers import Controller, controller_function
 from fahvctl.designs import smc_law as law
 from fahvctl.designs.smc_design import Design, load_design
-from fahvctl.iolin import io_chain
-from fahvctl.parameters import VehicleParameters
-from fahvctl.trim import TrimPoint
+from fahvctl.model.iolin import io_chain
+from fahvctl.model.parameters import VehicleParameters
+from fahvctl.model.trim import TrimPoint
+from fahvctl.sim.controllers import Controller, controller_function
 
 __all__ = ["DEFAULT_DET_FLOOR", "smc_controller", "law_parameters"]
 
 DEFAULT_DET_FLOOR = 1e3
 """|det B| [ft^2/s^7/rad] below which the law refuses to invert B (about 1/500 of its value
-near the Mach 8 / 85 kft trim, ~5e5 to 1e6; see ``fahvctl.iolin.input_matrix_map``)."""
+near the Mach 8 / 85 kft trim, ~5e5 to 1e6; see ``fahvctl.model.iolin.input_matrix_map``)."""
 
 
 def _deriv_py(t, z, y, r, p):

@@ -29,7 +29,7 @@ as the reason the run stopped.
 
 The controller state is ``z = (z_V, z_h, theta_hat, v_hat)``. The parameter vector is laid
 out by the ``P_*`` constants below, followed by the vehicle parameter vector the law
-linearizes (:mod:`fahvctl.layout`), starting at :data:`P_VEHICLE`.
+linearizes (:mod:`fahvctl.model.layout`), starting at :data:`P_VEHICLE`.
 """
 
 from math import sqrt
@@ -37,7 +37,7 @@ from math import sqrt
 import numpy as np
 from numba import njit
 
-from fahvctl._iolin_generated import io_chain_into
+from fahvctl.model._iolin_generated import io_chain_into
 
 __all__ = [
     "STATE_NAMES",

@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from fahvctl import physics
-from fahvctl.controllers import Controller, controller_function
+from fahvctl.model import physics
+from fahvctl.sim.controllers import Controller, controller_function
 
 __all__ = [
     "N_PARAMETERS",
@@ -156,7 +156,7 @@ def controller(
     design_file,
     extra=None,
 ) -> Controller:
-    """A :class:`~fahvctl.controllers.Controller` running this law with ``gain``.
+    """A :class:`~fahvctl.sim.controllers.Controller` running this law with ``gain``.
 
     Parameters
     ----------

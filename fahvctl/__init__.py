@@ -1,13 +1,27 @@
 """fahvctl: control design for the flexible air-breathing hypersonic vehicle.
 
-The package follows the data flow of a control study::
+The package is layered; imports point one way, down this list:
 
-    parameters -> physics -> plant -> trim -> linearize / iolin -> designs, faults
-        -> simulate -> metrics -> report
+``fahvctl.model``
+    Parameter sets, physics, the plant as a python-control system, trim, linearization and
+    the input-output linearization.
+``fahvctl.sim``
+    Block contracts (controllers, references, actuators and faults), the sampled-data
+    engine, results, metrics and the python-control reference path.
+``fahvctl.designs``, ``fahvctl.analysis``
+    Controller designs (with the design registry) and the checks on gains and trims.
+``fahvctl.studies``
+    Scenarios, the seed and sample-time studies, the comparison and their reports.
+``fahvctl.commands``
+    The ``fahvctl`` command line.
 
-``fahvctl.parameters`` loads a TOML parameter set; ``fahvctl.physics`` holds the equations
-(written once, compiled with numba); ``fahvctl.plant`` wraps them as a python-control
-system; ``fahvctl.trim`` and ``fahvctl.linearize`` find and linearize operating points.
+The names below are the curated public API (``import fahvctl as fc``)::
+
+    p = fc.load_parameters("flexible")
+    tp = fc.trim(7710.0, 85000.0, 0.0, p)
+    lin = fc.linearize(fc.plant_system(p), tp)
+    ctrl = fc.designs.create("smc", tp)
+    scenario = fc.load_scenario("seed-flexible-paper")
 """
 
 from importlib.metadata import PackageNotFoundError, version
@@ -17,23 +31,31 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
-from fahvctl.parameters import ParameterError, VehicleParameters, load_parameters  # noqa: E402
-
-# Functions that share a name with their module are imported eagerly: once a submodule is
-# imported, Python binds the package attribute to the module, which would shadow a lazy name.
-from fahvctl.trim import TrimPoint, trim, trim_map  # noqa: E402
+from fahvctl.errors import FahvctlError, InputError, ResultFailure  # noqa: E402
+from fahvctl.model.parameters import (  # noqa: E402
+    ParameterError,
+    VehicleParameters,
+    load_parameters,
+)
+from fahvctl.model.trim import TrimPoint, trim, trim_map  # noqa: E402
 
 # Heavier entry points load on first use: python-control alone costs about 1 s to import,
 # which a fresh process running only the compiled simulator does not need.
 _LAZY = {
-    "plant_system": "fahvctl.plant",
-    "simulate": "fahvctl.engine",
-    "simulate_many": "fahvctl.engine",
-    "SimulationResult": "fahvctl.results",
+    "plant_system": "fahvctl.model.plant",
+    "linearize": "fahvctl.model.linearize",
+    "simulate": "fahvctl.sim.engine",
+    "simulate_many": "fahvctl.sim.engine",
+    "SimulationResult": "fahvctl.sim.results",
+    "load_scenario": "fahvctl.studies.scenarios",
 }
+_LAZY_MODULES = ("designs", "analysis", "model", "sim", "studies")
 
 __all__ = [
     "__version__",
+    "FahvctlError",
+    "InputError",
+    "ResultFailure",
     "ParameterError",
     "VehicleParameters",
     "load_parameters",
@@ -41,14 +63,17 @@ __all__ = [
     "trim",
     "trim_map",
     *_LAZY,
+    *_LAZY_MODULES,
 ]
 
 
 def __getattr__(name):
-    if name in _LAZY:
-        import importlib
+    import importlib
 
+    if name in _LAZY:
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value
+    if name in _LAZY_MODULES:
+        return importlib.import_module(f"fahvctl.{name}")
     raise AttributeError(f"module 'fahvctl' has no attribute {name!r}")

@@ -16,7 +16,7 @@ import importlib
 import sys
 
 from fahvctl.errors import FahvctlError
-from fahvctl.parameters import ParameterError
+from fahvctl.model.parameters import ParameterError
 
 __all__ = ["main", "COMMAND_MODULES"]
 

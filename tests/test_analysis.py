@@ -252,7 +252,7 @@ def test_reaching_time_check_pass_and_fail():
 
 def test_trim_checks_pass_at_the_seed_trim(flexible):
     from fahvctl.analysis.trim_checks import trim_checks
-    from fahvctl.trim import trim
+    from fahvctl.model.trim import trim
 
     checks = trim_checks(trim(7710.0, 85000.0, 0.0, flexible))
     assert [c.name for c in checks] == [
@@ -266,7 +266,7 @@ def test_trim_checks_pass_at_the_seed_trim(flexible):
 
 def test_trim_checks_fail_cases(flexible):
     from fahvctl.analysis.trim_checks import trim_checks
-    from fahvctl.trim import trim
+    from fahvctl.model.trim import trim
 
     # a slow flight needs more lift than the fits' alpha range gives: no trim
     slow = trim_checks(trim(2000.0, 100000.0, 0.0, flexible))

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from fahvctl.errors import InputError
-from fahvctl.trim import trim
+from fahvctl.model.trim import trim
 
 
 @pytest.fixture(scope="module")
@@ -130,7 +130,7 @@ def test_slc_inner_loops_faster_than_outer(tp):
 # Stated bounds for the seed manoeuvre (+100 ft/s, +1000 ft through the prefilter, 200 s,
 # healthy): peak |e_V| <= 15 ft/s (15 % of the step) and peak |e_h| <= 20 ft (2 % of the
 # step), the run completes inside the alpha band, and the errors have settled at the end:
-# |e_V(200)| <= 1 ft/s and |e_h(200)| <= 5 ft (the recovery bands of fahvctl.metrics, with h
+# |e_V(200)| <= 1 ft/s and |e_h(200)| <= 5 ft (the recovery bands of fahvctl.sim.metrics, with h
 # at half the default 10 ft). The paper's SMC law (afts-smc) is not held to them: its
 # derivative chain carries a known V bias on this set (designs/smc_law.py).
 TRACKING_BOUNDS = {"peak_V": 15.0, "peak_h": 20.0, "final_V": 1.0, "final_h": 5.0}
@@ -139,7 +139,7 @@ TRACKED = ("lqr", "lmi", "slc", "afts-smc-trim", "afts-smc-frozen", "linear-smc"
 
 @pytest.fixture(scope="module")
 def nominal_study():
-    from fahvctl.compare import run_comparison
+    from fahvctl.studies.compare import run_comparison
 
     return run_comparison(["nominal"], list(TRACKED), progress=False)
 
@@ -169,7 +169,7 @@ def test_linear_smc_has_unit_exponents():
 
 
 def test_builtin_scenarios_load():
-    from fahvctl.scenarios import builtin_scenarios, load_scenario
+    from fahvctl.studies.scenarios import builtin_scenarios, load_scenario
 
     names = builtin_scenarios()
     assert {"nominal", "seed-fault", "elevator-stuck", "aero-uncertainty"} <= set(names)
@@ -190,7 +190,7 @@ def test_builtin_scenarios_load():
     ],
 )
 def test_scenario_errors_name_the_key(tmp_path, edit, key):
-    from fahvctl.scenarios import SCENARIO_DIR, load_scenario
+    from fahvctl.studies.scenarios import SCENARIO_DIR, load_scenario
 
     text = (SCENARIO_DIR / "seed-fault.toml").read_text()
     bad = tmp_path / "bad.toml"
@@ -252,8 +252,8 @@ _CHECK_SCRIPT = (
 def test_report_renders_in_headless_chromium(tmp_path):
     import re
 
-    from fahvctl.compare import run_comparison
-    from fahvctl.report_html import write_report
+    from fahvctl.studies.compare import run_comparison
+    from fahvctl.studies.report_html import write_report
 
     exe = _chromium()
     if exe is None:

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from fahvctl import iolin, physics
-from fahvctl.trim import trim
+from fahvctl.model import iolin, physics
+from fahvctl.model.trim import trim
 
 SETS = ("parker2007-rigid", "flexible")
 
@@ -32,17 +32,17 @@ def design_trim(request):
 def test_generated_module_is_fresh():
     """Regenerating from physics.py gives exactly the committed module."""
     sp = pytest.importorskip("sympy")
-    from fahvctl import codegen
+    from fahvctl.model import codegen
 
     text = codegen.generate_source()
     committed = codegen.GENERATED_PATH.read_text()
     if f"sympy {sp.__version__}" not in committed:
         pytest.fail("the committed module was generated with another sympy version; regenerate")
-    assert text == committed, "stale: run python -m fahvctl.codegen"
+    assert text == committed, "stale: run python -m fahvctl.model.codegen"
 
 
 def test_runtime_does_not_import_sympy():
-    code = "import sys, fahvctl.iolin; print('sympy' in sys.modules)"
+    code = "import sys, fahvctl.model.iolin; print('sympy' in sys.modules)"
     out = subprocess.run(
         [sys.executable, "-c", code],
         capture_output=True,
@@ -263,7 +263,7 @@ def test_input_matrix_map(design_trim, mplcleanup):
     i = np.unravel_index(np.argmax(m.cond), m.cond.shape)
     assert m.worst_cond_point == (m.velocities[i[0]], m.altitudes[i[1]], m.alphas[i[2]])
 
-    from fahvctl.iolin_plots import plot_input_matrix_map
+    from fahvctl.model.iolin_plots import plot_input_matrix_map
 
     fig = plot_input_matrix_map(m)
     assert len(fig.axes) >= 2

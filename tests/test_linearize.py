@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 import sympy
 
-from fahvctl import physics, plant_system, trim
-from fahvctl.linearize import linearize, transmission_zeros
+from fahvctl import plant_system, trim
+from fahvctl.model import physics
+from fahvctl.model.linearize import linearize, transmission_zeros
 
 
 def _exact_jacobian(params, x0, u0):

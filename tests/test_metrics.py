@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from fahvctl import metrics
+from fahvctl.sim import metrics
 
 
 def test_integral_errors_by_hand():

@@ -7,12 +7,13 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from fahvctl import layout, load_parameters, physics, trim
-from fahvctl.parameters import STATUSES, ParameterError, builtin_sets
+from fahvctl import load_parameters, trim
+from fahvctl.model import layout, physics
+from fahvctl.model.parameters import STATUSES, ParameterError, builtin_sets
 
 
 def _text(name):
-    return (resources.files("fahvctl") / "data" / f"{name}.toml").read_text()
+    return (resources.files("fahvctl.model") / "data" / f"{name}.toml").read_text()
 
 
 def test_builtin_sets_load(rigid, flexible):

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from fahvctl import physics, plant_system, trim
+from fahvctl import plant_system, trim
+from fahvctl.model import physics
 
 
 def _state(tp, **changes):

@@ -1,4 +1,4 @@
-"""Tests of the sampled-data engine (fahvctl.engine) against independent oracles.
+"""Tests of the sampled-data engine (fahvctl.sim.engine) against independent oracles.
 
 Oracles: python-control's ``input_output_response`` on the same loop (continuous controller),
 the exact zero-order-hold discretization of the linear engine dynamics, RK4's order, and
@@ -11,8 +11,10 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from fahvctl import physics, trim
-from fahvctl.actuators import (
+from fahvctl import trim
+from fahvctl.designs.lqr_integral import design
+from fahvctl.model import physics
+from fahvctl.sim.actuators import (
     Actuator,
     Channel,
     Fault,
@@ -20,17 +22,16 @@ from fahvctl.actuators import (
     healthy_actuator,
     loss_of_effectiveness,
 )
-from fahvctl.controllers import (
+from fahvctl.sim.controllers import (
     REFERENCE_NAMES,
     Controller,
     controller_function,
     controller_system,
 )
-from fahvctl.designs.lqr_integral import design
-from fahvctl.engine import simulate, simulate_many
-from fahvctl.reference_path import closed_loop_system, reference_response
-from fahvctl.references import constant_reference, prefilter_reference, reference_system
-from fahvctl.results import SimulationResult
+from fahvctl.sim.engine import simulate, simulate_many
+from fahvctl.sim.reference_path import closed_loop_system, reference_response
+from fahvctl.sim.references import constant_reference, prefilter_reference, reference_system
+from fahvctl.sim.results import SimulationResult
 
 I_PHI = physics.STATE_NAMES.index("Phi")
 I_ALPHA = physics.STATE_NAMES.index("alpha")
@@ -272,7 +273,7 @@ def test_faults_follow_their_definition(tp, fault):
         expected[after] = (1.0 - 0.5 * np.minimum((t[after] - 1.0) / 0.5, 1.0)) * u[after]
     elif fault.kind == "stuck":
         expected[after] = u[np.argmax(after)]
-    # Oracle: the fault formulas of fahvctl.actuators, evaluated independently here.
+    # Oracle: the fault formulas of fahvctl.sim.actuators, evaluated independently here.
     np.testing.assert_allclose(res["delta_e"], expected, rtol=0, atol=1e-15)
 
 

@@ -8,14 +8,14 @@ import numpy as np
 import pytest
 
 from fahvctl import trim
-from fahvctl.actuators import Actuator, Fault, apply_virtual_fault, healthy_actuator
-from fahvctl.controllers import controller_system
 from fahvctl.designs import smc_law as law
 from fahvctl.designs.smc import smc_controller
 from fahvctl.designs.smc_design import load_design
-from fahvctl.engine import simulate
-from fahvctl.iolin import io_chain
-from fahvctl.references import prefilter_reference, smooth_prefilter_reference
+from fahvctl.model.iolin import io_chain
+from fahvctl.sim.actuators import Actuator, Fault, apply_virtual_fault, healthy_actuator
+from fahvctl.sim.controllers import controller_system
+from fahvctl.sim.engine import simulate
+from fahvctl.sim.references import prefilter_reference, smooth_prefilter_reference
 
 DESIGN = load_design("wang2013")
 
@@ -221,7 +221,7 @@ def test_virtual_input_fault_semantics(seed_trim, flexible):
 @pytest.fixture(scope="module")
 def seed_runs(seed_trim):
     """The seed manoeuvre with the fault, paper law and calibrated chain (200 s, 1 kHz)."""
-    from fahvctl.actuators import loss_of_effectiveness
+    from fahvctl.sim.actuators import loss_of_effectiveness
 
     p = seed_trim.params
     ref = prefilter_reference(7710.0, 85000.0, delta_velocity=100.0, delta_altitude=1000.0)

@@ -5,9 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from fahvctl import study
 from fahvctl.cli import main
-from fahvctl.results import SimulationResult
+from fahvctl.sim.results import SimulationResult
+from fahvctl.studies import seed as study
 
 
 @pytest.fixture(scope="module")

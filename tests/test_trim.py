@@ -5,8 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from fahvctl import physics, trim, trim_map
-from fahvctl.trim import SPEED_OF_SOUND_85KFT, TrimError
+from fahvctl import trim, trim_map
+from fahvctl.model import physics
+from fahvctl.model.trim import SPEED_OF_SOUND_85KFT, TrimError
 
 MACHS = (7.0, 8.0, 9.0)
 ALTITUDES = (80000.0, 85000.0, 90000.0)
@@ -87,7 +88,7 @@ def test_coupling_zeroed_reproduces_rigid(rigid, flexible):
 
 
 def test_trim_map(rigid, mplcleanup):
-    from fahvctl.plotting import plot_trim_map
+    from fahvctl.model.plots import plot_trim_map
 
     vs = np.array([7.0, 8.0, 9.0]) * SPEED_OF_SOUND_85KFT
     hs = np.array([80000.0, 90000.0])

@@ -337,7 +337,7 @@ def test_cli_relative_model_path(tmp_path, capsys):
     """A model path in the design resolves relative to the design file."""
     from importlib import resources
 
-    src = resources.files("fahvctl") / "data" / "flexible.toml"
+    src = resources.files("fahvctl.model") / "data" / "flexible.toml"
     (tmp_path / "vehicle.toml").write_bytes(src.read_bytes())
     path = _write(tmp_path, _edit(TEXT, "model", 'model = "vehicle.toml"'))
     assert main(["validate", str(path), "--json"]) == 0

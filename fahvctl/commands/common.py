@@ -6,7 +6,7 @@ import json
 import math
 import sys
 
-from fahvctl.parameters import VehicleParameters, load_parameters
+from fahvctl.model.parameters import VehicleParameters, load_parameters
 
 __all__ = [
     "add_condition_arguments",

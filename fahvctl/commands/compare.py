@@ -33,8 +33,8 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the study and write the report."""
-    from fahvctl.compare import run_comparison
-    from fahvctl.report_html import write_report
+    from fahvctl.studies.compare import run_comparison
+    from fahvctl.studies.report_html import write_report
 
     comp = run_comparison(
         _names(args.scenarios),

@@ -6,8 +6,8 @@ import math
 import sys
 
 from fahvctl.commands.common import add_condition_arguments, model_from_args, print_json
-from fahvctl.linearize import linearize
-from fahvctl.trim import trim
+from fahvctl.model.linearize import linearize
+from fahvctl.model.trim import trim
 
 
 def register(sub) -> None:

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from fahvctl.commands.linearize import format_linear
 from fahvctl.commands.trim import format_trim
-from fahvctl.linearize import linearize
-from fahvctl.parameters import load_parameters
-from fahvctl.trim import trim
+from fahvctl.model.linearize import linearize
+from fahvctl.model.parameters import load_parameters
+from fahvctl.model.trim import trim
 
 
 def register(sub) -> None:

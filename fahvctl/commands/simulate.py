@@ -60,12 +60,12 @@ def summary(result) -> dict:
 
 def run(args) -> int:
     """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
-    from fahvctl.actuators import healthy_actuator, loss_of_effectiveness
     from fahvctl.designs.lqr_integral import design
-    from fahvctl.engine import simulate
     from fahvctl.errors import InputError
-    from fahvctl.references import prefilter_reference
-    from fahvctl.trim import trim
+    from fahvctl.model.trim import trim
+    from fahvctl.sim.actuators import healthy_actuator, loss_of_effectiveness
+    from fahvctl.sim.engine import simulate
+    from fahvctl.sim.references import prefilter_reference
 
     if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:
         raise InputError("--sample-time must be positive; --substeps, --record-every >= 1")

@@ -77,7 +77,7 @@ def _check(args) -> None:
     if getattr(args, "sample_time_ms", 1.0) <= 0:
         raise InputError("--sample-time-ms must be positive")
     from fahvctl.designs.smc_design import load_design
-    from fahvctl.parameters import load_parameters
+    from fahvctl.model.parameters import load_parameters
 
     load_parameters(args.model)  # fail early, with the loader's message
     load_design(args.design)
@@ -86,8 +86,8 @@ def _check(args) -> None:
 def run_seed(args) -> int:
     """Run the seed study and write its outputs."""
     _check(args)
-    from fahvctl import study
-    from fahvctl.study_report import write_seed_study
+    from fahvctl.studies import seed as study
+    from fahvctl.studies.report import write_seed_study
 
     other = None if args.compare_model.lower() == "none" else args.compare_model
     cases = study.seed_cases(
@@ -123,8 +123,8 @@ def _summary(doc, out, seconds) -> None:
 def run_sample_time(args) -> int:
     """Run the sample-time study."""
     _check(args)
-    from fahvctl import study
-    from fahvctl.study_report import write_sample_time_study
+    from fahvctl.studies import seed as study
+    from fahvctl.studies.report import write_sample_time_study
 
     try:
         times = [float(v) * 1e-3 for v in args.sample_times_ms.split(",")]

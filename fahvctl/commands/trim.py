@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from fahvctl.commands.common import add_condition_arguments, model_from_args, print_json
-from fahvctl.trim import trim
+from fahvctl.model.trim import trim
 
 
 def register(sub) -> None:

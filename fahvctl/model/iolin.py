@@ -7,8 +7,9 @@ fahv-model.md section 4), with the second-order engine model,
 - ``h'''' = f_h + b21 Phi_c + b22 delta_e``,
 
 and V', V'' and h', h'', h''' are functions of the state alone. The expressions are derived
-symbolically from :mod:`fahvctl.physics` by :mod:`fahvctl.codegen` and compiled from the
-committed module ``fahvctl._iolin_generated``; nothing here restates the physics and the
+symbolically from :mod:`fahvctl.model.physics` by :mod:`fahvctl.model.codegen` and compiled
+from the
+committed module ``fahvctl.model._iolin_generated``; nothing here restates the physics and the
 runtime never imports sympy.
 
 Every function takes the full 13-state plant vector (only V, gamma, h, alpha, Q, Phi,
@@ -28,8 +29,8 @@ import math
 import numpy as np
 from numba import njit
 
-from fahvctl._iolin_generated import OUTPUT_NAMES, io_chain_into
-from fahvctl.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model._iolin_generated import OUTPUT_NAMES, io_chain_into
+from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 
 __all__ = [
     "OUTPUT_NAMES",
@@ -55,9 +56,9 @@ def io_chain(x, p):
     Parameters
     ----------
     x : ndarray, shape (13,)
-        Plant state (:data:`fahvctl.physics.STATE_NAMES`).
+        Plant state (:data:`fahvctl.model.physics.STATE_NAMES`).
     p : ndarray
-        Parameter vector (:mod:`fahvctl.layout`); the design-model flags are implied.
+        Parameter vector (:mod:`fahvctl.model.layout`); the design-model flags are implied.
 
     Returns
     -------
@@ -145,7 +146,7 @@ def evaluate(x, params: VehicleParameters | str | None = None) -> IOChain:
 
     Examples
     --------
-    >>> from fahvctl.trim import trim
+    >>> from fahvctl.model.trim import trim
     >>> tp = trim(7846.4, 85000.0, params="parker2007-rigid")
     >>> io = evaluate(tp.states, tp.params)
     >>> abs(io.V_dot) < 1e-6, io.B.shape
@@ -290,7 +291,7 @@ def input_matrix_map(
     hs = axis(altitudes, "h_min", "h_max")
     als = axis(alphas, "alpha_min", "alpha_max")
     if Phi is None:
-        from fahvctl.trim import trim
+        from fahvctl.model.trim import trim
 
         v_c, h_c = float(np.median(vs)), float(np.median(hs))
         tp = trim(v_c, h_c, gamma, p.design_model())

@@ -1,6 +1,6 @@
 """Figures for the input-output linearization (presentation only; reads results).
 
-:func:`plot_input_matrix_map` draws an :class:`fahvctl.iolin.InputMatrixMap`: the smallest
+:func:`plot_input_matrix_map` draws an :class:`fahvctl.model.iolin.InputMatrixMap`: the smallest
 ``|det B|`` and the largest ``cond B`` over alpha at each (V, h), with the worst points marked.
 """
 
@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 
-from fahvctl.iolin import InputMatrixMap
+from fahvctl.model.iolin import InputMatrixMap
 
 __all__ = ["plot_input_matrix_map"]
 
@@ -21,7 +21,7 @@ def plot_input_matrix_map(result: InputMatrixMap, *, fig=None):
     Parameters
     ----------
     result : InputMatrixMap
-        From :func:`fahvctl.iolin.input_matrix_map`.
+        From :func:`fahvctl.model.iolin.input_matrix_map`.
     fig : matplotlib.figure.Figure, optional
         Figure to draw into; a new one otherwise.
 

@@ -15,8 +15,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from fahvctl import physics
-from fahvctl.controllers import CONTROL_OUTPUT_NAMES, REFERENCE_NAMES, _reduce_frozen
+from fahvctl.model import physics
+from fahvctl.sim.controllers import CONTROL_OUTPUT_NAMES, REFERENCE_NAMES, _reduce_frozen
 
 __all__ = ["STATUS_MESSAGES", "SimulationResult"]
 
@@ -90,13 +90,13 @@ class SimulationResult:
     time : ndarray, shape (n,)
         Recorded sample instants [s].
     states : ndarray, shape (n, 13)
-        Plant state at those instants (:data:`fahvctl.physics.STATE_NAMES`, their units).
+        Plant state at those instants (:data:`fahvctl.model.physics.STATE_NAMES`, their units).
     inputs_commanded : ndarray, shape (n, 2)
         Controller commands ``Phi_c_cmd`` [-], ``delta_e_cmd`` [rad], held over each sample.
     inputs_applied : ndarray, shape (n, 2)
         Inputs applied to the plant after the actuator and fault block, ``Phi_c``, ``delta_e``.
     references : ndarray, shape (n, 9)
-        Reference vector (:data:`fahvctl.controllers.REFERENCE_NAMES`).
+        Reference vector (:data:`fahvctl.sim.controllers.REFERENCE_NAMES`).
     controller_states : ndarray, shape (n, nz)
         Controller state.
     diagnostics : ndarray, shape (n, nd)

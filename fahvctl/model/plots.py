@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 
-from fahvctl.linearize import LinearModel
-from fahvctl.trim import SPEED_OF_SOUND_85KFT, TrimMap
+from fahvctl.model.linearize import LinearModel
+from fahvctl.model.trim import SPEED_OF_SOUND_85KFT, TrimMap
 
 __all__ = ["plot_trim_map", "plot_poles"]
 
@@ -35,7 +35,7 @@ def plot_trim_map(tmap: TrimMap, *, fig=None):
     Parameters
     ----------
     tmap : TrimMap
-        From :func:`fahvctl.trim.trim_map`.
+        From :func:`fahvctl.model.trim.trim_map`.
     fig : matplotlib.figure.Figure, optional
         Figure to draw into (a new one by default).
 

@@ -1,6 +1,6 @@
 """Presentation of a comparative study: a self-contained HTML report and CSV tables.
 
-Reads a :class:`fahvctl.compare.Comparison` and never computes physics. Figures are PNGs
+Reads a :class:`fahvctl.studies.compare.Comparison` and never computes physics. Figures are PNGs
 embedded as base64 ``data:`` URIs, the style sheet is inline: the report has no external
 resource and opens offline.
 """

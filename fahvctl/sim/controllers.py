@@ -7,9 +7,9 @@ vector and its initial state::
     output(t, z, y, r, p) -> [Phi_c_cmd, delta_e_cmd, diag_0, diag_1, ...]
 
 with ``t`` the time [s], ``z`` the controller state, ``y`` the measured plant state (13
-entries, :data:`fahvctl.physics.STATE_NAMES` order and units), ``r`` the reference vector
+entries, :data:`fahvctl.model.physics.STATE_NAMES` order and units), ``r`` the reference vector
 (:data:`REFERENCE_NAMES`, 9 entries) and ``p`` the controller's parameter vector; every array
-is a contiguous ``float64`` vector. :func:`fahvctl.engine.simulate` evaluates them at each
+is a contiguous ``float64`` vector. :func:`fahvctl.sim.engine.simulate` evaluates them at each
 sample (the state is advanced by forward Euler, the digital implementation) and
 :func:`controller_system` wraps the very same functions as a continuous
 :class:`control.NonlinearIOSystem`.
@@ -34,8 +34,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit, types
 
-from fahvctl import physics
 from fahvctl.jitcache import compile_fresh
+from fahvctl.model import physics
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct
@@ -108,7 +108,7 @@ def controller_function(pyfunc: Callable, depends_on: tuple = ()) -> Callable:
     """
     import inspect
 
-    from fahvctl import _iolin_generated, layout, physics
+    from fahvctl.model import _iolin_generated, layout, physics
 
     files = [inspect.getfile(pyfunc), physics.__file__, layout.__file__]
     files += [_iolin_generated.__file__] + [m.__file__ for m in depends_on]

@@ -1,4 +1,4 @@
-"""Performance metrics: pure functions of a :class:`~fahvctl.results.SimulationResult`.
+"""Performance metrics: pure functions of a :class:`~fahvctl.sim.results.SimulationResult`.
 
 Conventions (comparison-designs.md section 3.1):
 

@@ -14,9 +14,9 @@ import control as ct
 import numpy as np
 import scipy.linalg
 
-from fahvctl import physics
-from fahvctl.parameters import VehicleParameters
-from fahvctl.trim import TrimPoint
+from fahvctl.model import physics
+from fahvctl.model.parameters import VehicleParameters
+from fahvctl.model.trim import TrimPoint
 
 __all__ = ["Mode", "LinearModel", "linearize", "jacobians", "transmission_zeros"]
 

@@ -8,9 +8,10 @@ restates the physics.
 
 State order (13): V [ft/s], gamma [rad], h [ft], alpha [rad], Q [rad/s], eta1, eta1_dot,
 eta2, eta2_dot, eta3, eta3_dot, Phi [-], Phi_dot [1/s]. Inputs (2): Phi_c [-], delta_e [rad].
-The parameter vector ``p`` is laid out by :mod:`fahvctl.layout`.
+The parameter vector ``p`` is laid out by :mod:`fahvctl.model.layout`.
 
-Model variants are flags in ``p`` (see :meth:`fahvctl.parameters.VehicleParameters.design_model`):
+Model variants are flags in ``p`` (see
+:meth:`fahvctl.model.parameters.VehicleParameters.design_model`):
 ``FLAG_FLEX_FORCES`` multiplies every elastic term in the forces and moment, and
 ``FLAG_ELEVATOR_LIFT_DRAG`` multiplies the elevator and canard terms in lift and drag.
 """
@@ -21,7 +22,7 @@ from math import cos, exp, sin
 import numpy as np
 from numba import njit
 
-from fahvctl import layout as ix
+from fahvctl.model import layout as ix
 
 __all__ = [
     "STATE_NAMES",
@@ -92,7 +93,7 @@ _JIT_INLINE = {**_JIT, "inline": "always"}
 @njit(**_JIT_INLINE)
 def _modal_force(p, base, alpha, delta_e, delta_c, eta1, eta2, eta3):
     """Generalized force of one elastic mode; its 8 coefficients start at ``p[base]`` in the
-    layout order a2, a, de, dc, 0, eta1, eta2, eta3 (:mod:`fahvctl.layout`)."""
+    layout order a2, a, de, dc, 0, eta1, eta2, eta3 (:mod:`fahvctl.model.layout`)."""
     return (
         p[base] * alpha * alpha
         + p[base + 1] * alpha
@@ -124,7 +125,7 @@ def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
     eta1, eta2, eta3 : float
         Modal coordinates.
     p : array_like
-        Parameter vector (:mod:`fahvctl.layout`).
+        Parameter vector (:mod:`fahvctl.model.layout`).
 
     Returns
     -------

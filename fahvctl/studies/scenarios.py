@@ -1,10 +1,10 @@
-"""Comparison scenarios as data: TOML files in ``fahvctl/data/scenarios/``.
+"""Comparison scenarios as data: TOML files in ``fahvctl/studies/data/``.
 
 A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the initial level trim,
 the prefiltered V and h steps and the duration), an optional ``[uncertainty]`` table of
 signed percentages applied to the truth model's coefficients (the controllers are designed
 on the nominal set), and optional ``[[faults]]`` entries (channel ``"Phi_c"``,
-``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.actuators.Fault`). Errors are
+``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.sim.actuators.Fault`). Errors are
 :class:`fahvctl.errors.InputError` naming the file and the key.
 """
 
@@ -17,14 +17,14 @@ import tomllib
 from pathlib import Path
 from types import MappingProxyType
 
-from fahvctl.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
 from fahvctl.errors import InputError
-from fahvctl.parameters import VehicleParameters, load_parameters
-from fahvctl.references import Reference, prefilter_reference
+from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.sim.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
+from fahvctl.sim.references import Reference, prefilter_reference
 
 __all__ = ["SCENARIO_DIR", "Scenario", "builtin_scenarios", "load_scenario"]
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "data" / "scenarios"
+SCENARIO_DIR = Path(__file__).resolve().parent / "data"
 """Folder of the built-in scenario files."""
 
 _MANEUVER = {

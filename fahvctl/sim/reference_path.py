@@ -1,13 +1,14 @@
-"""The same closed loop in python-control: the oracle for :func:`fahvctl.engine.simulate`.
+"""The same closed loop in python-control: the oracle for :func:`fahvctl.sim.engine.simulate`.
 
 The blocks are python-control systems built from the same compiled functions as the fast
 engine, joined by :func:`control.interconnect` *by signal name*:
 
-- ``plant``: :func:`fahvctl.physics.rhs` with the full state as output (the controller
-  measures all 13 states; :func:`fahvctl.plant.plant_system` outputs physical quantities);
-- ``reference``: :func:`fahvctl.references.reference_system`, outputs ``V_d`` ... ``h_d_ddddot``;
-- ``controller``: :func:`fahvctl.controllers.controller_system`, in continuous time;
-- ``actuator``: :func:`fahvctl.actuators.actuator_system`, saturation and static faults.
+- ``plant``: :func:`fahvctl.model.physics.rhs` with the full state as output (the controller
+  measures all 13 states; :func:`fahvctl.model.plant.plant_system` outputs physical quantities);
+- ``reference``: :func:`~fahvctl.sim.references.reference_system`, outputs ``V_d`` ...
+  ``h_d_ddddot``;
+- ``controller``: :func:`fahvctl.sim.controllers.controller_system`, in continuous time;
+- ``actuator``: :func:`fahvctl.sim.actuators.actuator_system`, saturation and static faults.
 
 The loop is run by :func:`control.input_output_response` (scipy ``solve_ivp``). Its controller
 is continuous, so the fast engine's forward-Euler/ZOH implementation differs from it by O(T).
@@ -21,12 +22,12 @@ import time as _time
 import control as ct
 import numpy as np
 
-from fahvctl import physics
-from fahvctl.actuators import Actuator, actuator_system, healthy_actuator
-from fahvctl.controllers import Controller, controller_system
-from fahvctl.parameters import VehicleParameters, resolve_parameters
-from fahvctl.references import Reference, reference_system
-from fahvctl.results import SimulationResult
+from fahvctl.model import physics
+from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.sim.actuators import Actuator, actuator_system, healthy_actuator
+from fahvctl.sim.controllers import Controller, controller_system
+from fahvctl.sim.references import Reference, reference_system
+from fahvctl.sim.results import SimulationResult
 
 __all__ = ["state_plant_system", "closed_loop_system", "reference_response"]
 
@@ -46,7 +47,8 @@ def state_plant_system(
     Returns
     -------
     control.NonlinearIOSystem
-        Inputs ``Phi_c``, ``delta_e``; states and outputs :data:`fahvctl.physics.STATE_NAMES`.
+        Inputs ``Phi_c``, ``delta_e``; states and outputs
+        :data:`fahvctl.model.physics.STATE_NAMES`.
     """
     vec = np.array(resolve_parameters(params).vector)
 
@@ -150,7 +152,7 @@ def reference_response(
     Returns
     -------
     SimulationResult
-        Same names as :func:`fahvctl.engine.simulate`; ``inputs_commanded`` and
+        Same names as :func:`fahvctl.sim.engine.simulate`; ``inputs_commanded`` and
         ``inputs_applied`` are the continuous signals at the output times.
     """
     p = resolve_parameters(plant_params)

@@ -1,7 +1,7 @@
 """The comparative study: every controller in every scenario, on the fast engine.
 
 Computation only: this module designs the controllers, runs the simulations and computes
-metrics, constraint checks and rankings. :mod:`fahvctl.report_html` presents the result.
+metrics, constraint checks and rankings. :mod:`fahvctl.studies.report_html` presents the result.
 
 Each controller is designed on the scenario's *nominal* parameter set at the scenario's
 initial trim; the simulated plant is the scenario's truth model (nominal, or with the
@@ -26,8 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from fahvctl.errors import InputError
-from fahvctl.metrics import summarize
-from fahvctl.scenarios import Scenario, builtin_scenarios, load_scenario
+from fahvctl.sim.metrics import summarize
+from fahvctl.studies.scenarios import Scenario, builtin_scenarios, load_scenario
 
 __all__ = [
     "CONTROLLERS",
@@ -127,7 +127,7 @@ class Run:
     result : SimulationResult or None
         None when the design failed.
     metrics : dict
-        :func:`fahvctl.metrics.summarize` plus ``constraints`` (saturation times [s],
+        :func:`fahvctl.sim.metrics.summarize` plus ``constraints`` (saturation times [s],
         alpha range [deg] and whether it stayed inside the parameter set's band).
     score : float
         Ranking score (``inf`` for a failed run).
@@ -285,8 +285,8 @@ def run_comparison(
     fahvctl.errors.InputError
         Unknown scenario or controller, or a non-positive ``t_final``.
     """
-    from fahvctl.engine import _versions, simulate
-    from fahvctl.trim import trim
+    from fahvctl.model.trim import trim
+    from fahvctl.sim.engine import _versions, simulate
 
     scen = [
         s if isinstance(s, Scenario) else load_scenario(s)

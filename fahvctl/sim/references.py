@@ -1,9 +1,9 @@
 """Reference generators: continuous blocks integrated together with the plant.
 
-A reference generator obeys a contract like the controller's (:mod:`fahvctl.controllers`)::
+A reference generator obeys a contract like the controller's (:mod:`fahvctl.sim.controllers`)::
 
     ref_deriv(t, w, p)  -> dw/dt
-    ref_output(t, w, p) -> r    (9 entries, fahvctl.controllers.REFERENCE_NAMES)
+    ref_output(t, w, p) -> r    (9 entries, fahvctl.sim.controllers.REFERENCE_NAMES)
 
 Both are compiled with :data:`REFERENCE_SIGNATURE` and numba's on-disk cache. The engine
 integrates ``w`` by the same fixed-step RK4 as the plant and samples ``r`` at each control
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit, types
 
-from fahvctl.controllers import REFERENCE_NAMES, _reduce_frozen
+from fahvctl.sim.controllers import REFERENCE_NAMES, _reduce_frozen
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct

@@ -1,6 +1,6 @@
 """Write the seed study's outputs: figures, metrics.json, time histories and report.md.
 
-Presentation only: everything it writes comes from :mod:`fahvctl.study` results.
+Presentation only: everything it writes comes from :mod:`fahvctl.studies.seed` results.
 """
 
 from __future__ import annotations
@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fahvctl import study_plots
+from fahvctl.studies import plots as study_plots
 
 __all__ = ["design_choices", "write_seed_study", "write_sample_time_study", "provenance"]
 
@@ -69,7 +69,7 @@ SIMULATION_CHOICES = (
 def provenance(extra: dict | None = None) -> dict:
     """fahvctl version, git commit and the command line."""
     from fahvctl import __version__
-    from fahvctl.engine import _git_commit
+    from fahvctl.sim.engine import _git_commit
 
     out = {"fahvctl_version": __version__, "git_commit": _git_commit(), "argv": sys.argv}
     out.update(extra or {})
@@ -385,7 +385,7 @@ def _report(head, results, regularization, prov, command, figures) -> str:
         "## Files",
         "",
         "- `metrics.json`: every metric, claim and the provenance, per case;",
-        "- `timeseries/*.npz` (with metadata; `fahvctl.results.SimulationResult.load`) and "
+        "- `timeseries/*.npz` (with metadata; `fahvctl.sim.results.SimulationResult.load`) and "
         "`timeseries/*.csv`, both every 10th controller sample (the metrics use every sample);",
         "- `design.toml`: the design file used.",
         "",

@@ -1,7 +1,7 @@
 """The FAHV plant as a python-control :class:`~control.NonlinearIOSystem`.
 
 The wrapper only adapts signatures: dynamics and outputs are the compiled functions of
-:mod:`fahvctl.physics`. The parameter vector travels in a closure, never in python-control's
+:mod:`fahvctl.model.physics`. The parameter vector travels in a closure, never in python-control's
 shared ``params`` namespace (python-control-notes.md, G1).
 """
 
@@ -10,8 +10,8 @@ from __future__ import annotations
 import control as ct
 import numpy as np
 
-from fahvctl import physics
-from fahvctl.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model import physics
+from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 
 __all__ = ["plant_system", "resolve_parameters"]
 
@@ -37,8 +37,8 @@ def plant_system(
     Returns
     -------
     control.NonlinearIOSystem
-        States :data:`fahvctl.physics.STATE_NAMES`, inputs ``Phi_c``, ``delta_e`` and outputs
-        :data:`fahvctl.physics.OUTPUT_NAMES`.
+        States :data:`fahvctl.model.physics.STATE_NAMES`, inputs ``Phi_c``, ``delta_e`` and outputs
+        :data:`fahvctl.model.physics.OUTPUT_NAMES`.
 
     Examples
     --------

@@ -1,6 +1,6 @@
 """Vehicle parameter sets as data: TOML files with a value, units, status and source per entry.
 
-Two sets ship with the package (``fahvctl/data``):
+Two sets ship with the package (``fahvctl/model/data``):
 
 - ``parker2007-rigid``: the confirmed rigid curve-fit coefficients;
 - ``flexible``: the same rigid coefficients plus a ganged canard and elastic coupling whose
@@ -24,7 +24,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from fahvctl import layout
+from fahvctl.model import layout
 
 __all__ = [
     "STATUSES",
@@ -124,7 +124,7 @@ class VehicleParameters:
     overrides : Mapping[str, float]
         Values changed from the file by :meth:`with_values` (for uncertainty studies).
     vector : ndarray
-        Read-only flat vector in :mod:`fahvctl.layout` order, as the compiled physics reads it.
+        Read-only flat vector in :mod:`fahvctl.model.layout` order (as the physics reads it).
     """
 
     name: str
@@ -237,7 +237,7 @@ def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParamet
 
 def builtin_sets() -> tuple[str, ...]:
     """Names of the parameter sets shipped with fahvctl."""
-    files = resources.files("fahvctl") / "data"
+    files = resources.files("fahvctl.model") / "data"
     return tuple(sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".toml")))
 
 
@@ -267,7 +267,7 @@ def load_parameters(source: str | Path = "flexible") -> VehicleParameters:
     """
     text_source = str(source)
     if isinstance(source, str) and source in builtin_sets():
-        data = (resources.files("fahvctl") / "data" / f"{source}.toml").read_bytes()
+        data = (resources.files("fahvctl.model") / "data" / f"{source}.toml").read_bytes()
         origin = f"builtin:{source}"
     else:
         path = Path(source)

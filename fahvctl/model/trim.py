@@ -17,8 +17,8 @@ from types import MappingProxyType
 import numpy as np
 from scipy.optimize import least_squares
 
-from fahvctl import physics
-from fahvctl.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model import physics
+from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 
 __all__ = [
     "SPEED_OF_SOUND_85KFT",
@@ -61,7 +61,7 @@ class TrimPoint:
     gamma : float
         Flight-path angle [rad].
     states : ndarray, shape (13,)
-        Plant state at trim (:data:`fahvctl.physics.STATE_NAMES`).
+        Plant state at trim (:data:`fahvctl.model.physics.STATE_NAMES`).
     inputs : ndarray, shape (2,)
         ``(Phi_c, delta_e)`` at trim.
     residual_norm : float
@@ -118,7 +118,7 @@ class TrimPoint:
         return self.velocity / SPEED_OF_SOUND_85KFT
 
     def outputs(self) -> np.ndarray:
-        """Plant outputs at trim (:data:`fahvctl.physics.OUTPUT_NAMES`)."""
+        """Plant outputs at trim (:data:`fahvctl.model.physics.OUTPUT_NAMES`)."""
         return physics.outputs(self.states, self.inputs, self.params.vector)
 
     def operating_point(self):

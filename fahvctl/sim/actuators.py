@@ -23,7 +23,7 @@ the continuous python-control block (:func:`actuator_system`).
 Faults act on the physical actuators by default. ``location="virtual_input"`` applies a loss
 of effectiveness (or a ramp) to the virtual input ``U = B u`` of the seed's eq. 14 instead:
 the plant then receives ``B^-1 E B u`` with B the design model's input matrix at the current
-state (:mod:`fahvctl.iolin`); the engine does this after :func:`actuate`
+state (:mod:`fahvctl.model.iolin`); the engine does this after :func:`actuate`
 (:func:`apply_virtual_fault`). B is not diagonal, so this differs from ``E u``
 (seed-reading-notes.md point 7).
 """
@@ -37,9 +37,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit
 
-from fahvctl import physics
-from fahvctl._iolin_generated import io_chain_into
-from fahvctl.parameters import VehicleParameters
+from fahvctl.model import physics
+from fahvctl.model._iolin_generated import io_chain_into
+from fahvctl.model.parameters import VehicleParameters
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct

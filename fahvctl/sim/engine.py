@@ -5,16 +5,16 @@ At each sample instant ``t_k = t0 + k T`` the engine
 1. samples the reference, ``r_k = ref_output(t_k, w_k)``;
 2. evaluates the controller, ``out = output(t_k, z_k, x_k, r_k)``, ``u_cmd = out[:2]``;
 3. applies the actuator and fault block to the held command, ``u_applied``
-   (:func:`fahvctl.actuators.actuate`);
+   (:func:`fahvctl.sim.actuators.actuate`);
 4. advances the controller by forward Euler, ``z_{k+1} = z_k + T deriv(t_k, z_k, x_k, r_k)``
    (the digital implementation);
-5. integrates the plant ``x`` (:func:`fahvctl.physics.rhs_into`, the same compiled physics as
+5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
    ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
 
 The loop is one numba function compiled with an explicit signature and the on-disk cache; the
 controller and reference functions enter it as first-class function values
-(:data:`fahvctl.controllers.CONTROLLER_FUNCTION_TYPE`), so a new controller does not
+(:data:`fahvctl.sim.controllers.CONTROLLER_FUNCTION_TYPE`), so a new controller does not
 recompile the engine.
 
 A non-finite value, or alpha, V or h leaving the parameter set's ``[alpha_min, alpha_max]``,
@@ -40,9 +40,11 @@ from types import MappingProxyType
 import numpy as np
 from numba import njit, types
 
-from fahvctl import _iolin_generated, layout, physics
-from fahvctl import actuators as _actuators_module
-from fahvctl.actuators import (
+from fahvctl.jitcache import compile_fresh
+from fahvctl.model import _iolin_generated, layout, physics
+from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.sim import actuators as _actuators_module
+from fahvctl.sim.actuators import (
     N_MEMORY,
     N_STATS,
     Actuator,
@@ -50,16 +52,14 @@ from fahvctl.actuators import (
     apply_virtual_fault,
     healthy_actuator,
 )
-from fahvctl.controllers import (
+from fahvctl.sim.controllers import (
     CONTROL_OUTPUT_NAMES,
     CONTROLLER_FUNCTION_TYPE,
     REFERENCE_NAMES,
     Controller,
 )
-from fahvctl.jitcache import compile_fresh
-from fahvctl.parameters import VehicleParameters, resolve_parameters
-from fahvctl.references import REFERENCE_FUNCTION_TYPE, Reference
-from fahvctl.results import STATUS_MESSAGES, SimulationResult
+from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, Reference
+from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
 
 __all__ = ["simulate", "simulate_many", "SimulationResult"]
 
@@ -308,7 +308,7 @@ copyreg.pickle(VehicleParameters, _reduce_parameters)
 @lru_cache(maxsize=1)
 def _git_commit() -> str | None:
     """The source tree's git commit (with ``-dirty``), or None outside a checkout."""
-    root = Path(__file__).resolve().parent.parent
+    root = Path(__file__).resolve().parents[2]
     try:
         commit = subprocess.run(
             ["git", "-C", str(root), "rev-parse", "HEAD"],
@@ -393,11 +393,11 @@ def simulate(
         Truth-model parameter set, built-in name or path (``None``: ``"flexible"``). Its
         ``alpha``, ``V`` and ``h`` limits define divergence.
     controller : Controller
-        Controller obeying :mod:`fahvctl.controllers`' contract.
+        Controller obeying :mod:`fahvctl.sim.controllers`' contract.
     reference : Reference
-        Reference generator (:mod:`fahvctl.references`).
+        Reference generator (:mod:`fahvctl.sim.references`).
     x0 : array_like, shape (13,) or TrimPoint
-        Initial plant state (a :class:`~fahvctl.trim.TrimPoint` gives its ``states``).
+        Initial plant state (a :class:`~fahvctl.model.trim.TrimPoint` gives its ``states``).
     t_final : float
         Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples.
     sample_time : float, optional
@@ -405,7 +405,7 @@ def simulate(
     substeps : int, optional
         RK4 steps per sample for the plant and reference (step ``T / substeps``).
     actuator : Actuator, optional
-        Actuator and fault block; default :func:`fahvctl.actuators.healthy_actuator`
+        Actuator and fault block; default :func:`fahvctl.sim.actuators.healthy_actuator`
         (saturation at the parameter set's input limits, no fault).
     record_every : int, optional
         Record one sample in ``record_every`` (the first, the last and the stopping sample
@@ -425,7 +425,7 @@ def simulate(
     --------
     >>> from fahvctl import trim
     >>> from fahvctl.designs.lqr_integral import design
-    >>> from fahvctl.references import prefilter_reference
+    >>> from fahvctl.sim.references import prefilter_reference
     >>> tp = trim(7846.4, 85000.0)
     >>> ctrl = design(tp)
     >>> ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=100.0)
@@ -435,9 +435,9 @@ def simulate(
     """
     p = resolve_parameters(plant_params)
     if not isinstance(controller, Controller):
-        raise TypeError("controller must be a fahvctl.controllers.Controller")
+        raise TypeError("controller must be a fahvctl.sim.controllers.Controller")
     if not isinstance(reference, Reference):
-        raise TypeError("reference must be a fahvctl.references.Reference")
+        raise TypeError("reference must be a fahvctl.sim.references.Reference")
     x0 = _as_vector(getattr(x0, "states", x0), physics.N_STATES, "x0")
     for label, value in (("t_final", t_final), ("sample_time", sample_time), ("t0", t0)):
         if not math.isfinite(value):
@@ -499,7 +499,7 @@ def simulate(
     message = _stop_message(int(status), float(t_rec[n - 1]), x_rec[n - 1], p)
     provenance = {
         **_versions(),
-        "engine": "fahvctl.engine: ZOH sampled-data, forward-Euler controller, RK4 plant",
+        "engine": "fahvctl.sim.engine: ZOH sampled-data, forward-Euler controller, RK4 plant",
         "parameters": p.provenance(),
         "controller": {"name": controller.name, **dict(controller.provenance)},
         "reference": {"name": reference.name, **dict(reference.provenance)},

@@ -3,7 +3,7 @@
 A :class:`SeedCase` is one closed-loop run described as data; :func:`run_case` trims, builds
 the adaptive finite-time SMC from the design file, runs the sampled-data engine and checks
 the paper's claims (seed-reading-notes.md point 13) with stated criteria. Presentation lives
-in :mod:`fahvctl.study_plots` and :mod:`fahvctl.study_report`.
+in :mod:`fahvctl.studies.plots` and :mod:`fahvctl.studies.report`.
 """
 
 from __future__ import annotations
@@ -16,15 +16,15 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from fahvctl.actuators import Actuator, Fault, healthy_actuator
 from fahvctl.designs.smc import smc_controller
 from fahvctl.designs.smc_design import Design, load_design
-from fahvctl.engine import simulate
-from fahvctl.metrics import summarize
-from fahvctl.parameters import VehicleParameters, load_parameters
-from fahvctl.references import prefilter_reference, smooth_prefilter_reference
-from fahvctl.results import SimulationResult
-from fahvctl.trim import TrimPoint, trim
+from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.model.trim import TrimPoint, trim
+from fahvctl.sim.actuators import Actuator, Fault, healthy_actuator
+from fahvctl.sim.engine import simulate
+from fahvctl.sim.metrics import summarize
+from fahvctl.sim.references import prefilter_reference, smooth_prefilter_reference
+from fahvctl.sim.results import SimulationResult
 
 __all__ = [
     "PREFILTERS",

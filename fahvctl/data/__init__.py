@@ -1,1 +1,0 @@
-"""Parameter sets shipped with fahvctl (TOML data files)."""

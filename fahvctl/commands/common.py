@@ -14,6 +14,7 @@ __all__ = [
     "model_from_args",
     "print_json",
     "finite_float",
+    "cli_options",
 ]
 
 
@@ -62,3 +63,14 @@ def add_condition_arguments(parser) -> None:
     )
     add_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def cli_options(args) -> dict:
+    """Every option of a parsed command line, JSON-ready (for the provenance's overrides)."""
+    skip = {"func", "command", "study"}
+    out = {}
+    for key, value in sorted(vars(args).items()):
+        if key in skip or callable(value):
+            continue
+        out[key] = value if value is None or isinstance(value, bool | int | float) else str(value)
+    return out

@@ -27,19 +27,16 @@ from __future__ import annotations
 
 import copyreg
 import dataclasses
-import importlib.metadata
 import math
 import os
-import subprocess
 import time as _time
 from collections.abc import Mapping, Sequence
-from functools import lru_cache
-from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 from numba import njit, types
 
+from fahvctl import provenance as _prov
 from fahvctl.jitcache import compile_fresh
 from fahvctl.model import _iolin_generated, layout, physics
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
@@ -302,45 +299,6 @@ def _reduce_parameters(p: VehicleParameters):
 copyreg.pickle(VehicleParameters, _reduce_parameters)
 
 
-# --- provenance ---------------------------------------------------------------------------
-
-
-@lru_cache(maxsize=1)
-def _git_commit() -> str | None:
-    """The source tree's git commit (with ``-dirty``), or None outside a checkout."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        commit = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"],
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-        dirty = subprocess.run(
-            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-            capture_output=True, text=True, timeout=5, check=True,
-        ).stdout.strip()  # fmt: skip
-    except (OSError, subprocess.SubprocessError):
-        return None
-    return commit + ("-dirty" if dirty else "") if commit else None
-
-
-def _versions() -> dict:
-    import numba
-
-    from fahvctl import __version__
-
-    try:  # metadata, not an import: python-control costs ~1 s to import
-        control_version = importlib.metadata.version("control")
-    except importlib.metadata.PackageNotFoundError:  # pragma: no cover
-        control_version = None
-    return {
-        "fahvctl": __version__,
-        "git_commit": _git_commit(),
-        "numpy": np.__version__,
-        "numba": numba.__version__,
-        "control": control_version,
-    }
-
-
 # --- public API ---------------------------------------------------------------------------
 
 
@@ -498,7 +456,7 @@ def simulate(
     wall = _time.perf_counter() - started
     message = _stop_message(int(status), float(t_rec[n - 1]), x_rec[n - 1], p)
     provenance = {
-        **_versions(),
+        **_prov.provenance(),
         "engine": "fahvctl.sim.engine: ZOH sampled-data, forward-Euler controller, RK4 plant",
         "parameters": p.provenance(),
         "controller": {"name": controller.name, **dict(controller.provenance)},
@@ -557,7 +515,7 @@ def _failed_result(message: str, config: Mapping) -> SimulationResult:
         success=False,
         status=-1,
         message=message,
-        provenance=_versions(),
+        provenance=_prov.provenance(),
     )
 
 

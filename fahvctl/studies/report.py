@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import sys
 from importlib import resources
 from pathlib import Path
 
@@ -66,14 +65,40 @@ SIMULATION_CHOICES = (
 )
 
 
-def provenance(extra: dict | None = None) -> dict:
-    """fahvctl version, git commit and the command line."""
-    from fahvctl import __version__
-    from fahvctl.sim.engine import _git_commit
+def provenance(extra: dict | None = None, overrides: dict | None = None) -> dict:
+    """The study's provenance: :func:`fahvctl.provenance.provenance` plus ``extra``.
 
-    out = {"fahvctl_version": __version__, "git_commit": _git_commit(), "argv": sys.argv}
+    Parameters
+    ----------
+    extra : dict, optional
+        Study entries (parameter sets, design file).
+    overrides : dict, optional
+        Every value the caller set (the CLI's options).
+
+    Returns
+    -------
+    dict
+        Versions, the source's git commit and where it came from, platform, UTC timestamp,
+        argv, overrides and ``extra``; ``fahvctl_version`` repeats ``fahvctl``.
+    """
+    from fahvctl.provenance import provenance as _provenance
+
+    out = _provenance(overrides)
+    out["fahvctl_version"] = out["fahvctl"]
     out.update(extra or {})
     return out
+
+
+def _provenance_lines(prov: dict) -> list[str]:
+    versions = ", ".join(f"{k} {v}" for k, v in prov["versions"].items())
+    overrides = ", ".join(f"{k} = {v}" for k, v in prov["overrides"].items()) or "none"
+    return [
+        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}` "
+        f"({prov['git_commit_source']})",
+        f"- versions: {versions}",
+        f"- platform: {prov['platform']}; run at {prov['timestamp_utc']} (UTC)",
+        f"- options: {overrides}",
+    ]
 
 
 def _design_text(design) -> str:
@@ -193,7 +218,9 @@ def _numbers_table(results) -> list[str]:
     return lines
 
 
-def write_seed_study(out: Path, results, regularization=(), command: str = "") -> dict:
+def write_seed_study(
+    out: Path, results, regularization=(), command: str = "", overrides: dict | None = None
+) -> dict:
     """Write figures, metrics.json, time histories and report.md for the seed study.
 
     Parameters
@@ -206,6 +233,8 @@ def write_seed_study(out: Path, results, regularization=(), command: str = "") -
         The epsilon sweep.
     command : str, optional
         The command that produced the study (for the report).
+    overrides : dict, optional
+        The options the study ran with (recorded in the provenance).
 
     Returns
     -------
@@ -242,7 +271,8 @@ def write_seed_study(out: Path, results, regularization=(), command: str = "") -
             "parameter_sets": {cr.case.label: cr.params.provenance() for cr in results},
             "design_file": head.design.origin,
             "design_sha256": head.design.sha256,
-        }
+        },
+        overrides,
     )
     doc = {
         "study": "seed (Wang et al. 2013, Section 4)",
@@ -276,7 +306,7 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     L += [
         "## Provenance",
         "",
-        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+        *_provenance_lines(prov),
         f"- command: `{command}`" if command else "- command: (library call)",
         f"- design file: `{head.design.origin}` (sha256 `{head.design.sha256[:16]}...`), "
         "copied to `design.toml`",
@@ -425,8 +455,13 @@ def _rigid_flexible(results) -> list[str]:
     return lines
 
 
-def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict:
-    """Write the sample-time study's table (JSON, CSV), figure and a short report."""
+def write_sample_time_study(
+    out: Path, results, rows, command: str = "", overrides: dict | None = None
+) -> dict:
+    """Write the sample-time study's table (JSON, CSV), figure and a short report.
+
+    ``overrides``: the options the study ran with (recorded in the provenance).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -443,7 +478,8 @@ def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict
             "parameter_set": results[0].params.provenance() if results else None,
             "design_file": results[0].design.origin if results else None,
             "design_sha256": results[0].design.sha256 if results else None,
-        }
+        },
+        overrides,
     )
     doc = {"rows": rows, "provenance": prov, "cases": [cr.case.as_dict() for cr in results]}
     import csv
@@ -458,7 +494,7 @@ def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict
         "# Sample-time study",
         "",
         f"- command: `{command}`" if command else "- command: (library call)",
-        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+        *_provenance_lines(prov),
     ]
     if results:
         L.append(f"- parameter set: {results[0].params.label()}")

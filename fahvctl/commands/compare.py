@@ -8,20 +8,35 @@ from __future__ import annotations
 
 import sys
 
-from fahvctl.commands.common import finite_float
+from fahvctl.commands.common import cli_options, finite_float
+from fahvctl.errors import InputError
 
 
-def _names(text: str | None):
+def _names(text: str | None, flag: str):
+    """The comma-separated list of ``flag`` (None: every one); empty names and repeats are
+    refused rather than read as "all" or ranked twice."""
     if text is None:
         return None
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    return names or None
+    names = [n.strip() for n in text.split(",")]
+    if not any(names):
+        raise InputError(f"{flag}: empty list {text!r} (omit {flag} to use every one)")
+    if not all(names):
+        raise InputError(f"{flag}: empty name in {text!r}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"{flag}: {', '.join(twice)} given more than once in {text!r}")
+    return names
 
 
 def register(sub) -> None:
     """Add the ``compare`` subcommand."""
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that already holds files (replaced whole, at the end)",
+    )
     p.add_argument(
         "--scenarios", metavar="LIST", help="comma-separated names or paths (default: all)"
     )
@@ -33,21 +48,28 @@ def register(sub) -> None:
 
 def run(args) -> int:
     """Run the study and write the report."""
-    from fahvctl.studies.compare import run_comparison
+    from fahvctl.studies.compare import run_comparison, select, verdict
+    from fahvctl.studies.outputs import check_study_target, study_folder
     from fahvctl.studies.report_html import write_report
 
+    # inputs first, then the output folder, then the work
+    scenarios, controllers = select(
+        _names(args.scenarios, "--scenarios"), _names(args.controllers, "--controllers")
+    )
+    check_study_target(args.out, args.overwrite)
     comp = run_comparison(
-        _names(args.scenarios),
-        _names(args.controllers),
+        scenarios,
+        controllers,
         t_final=args.t_final,
         progress=not args.no_progress,
+        overrides=cli_options(args),
     )
-    paths = write_report(comp, args.out)
-    print(f"{comp.message}; report: {paths['html']}")
-    for scen, ranking in comp.rankings.items():
-        best = ranking[0]
-        print(f"  {scen:18s} best: {best[1]} ({best[3]})")
+    with study_folder(args.out, args.overwrite) as tmp:
+        write_report(comp, tmp)
+    print(f"{comp.message}; report: {args.out}/report.html")
+    for scen in comp.rankings:
+        print(f"  {verdict(comp, scen)[1]}")
     if not comp.success:
-        print("fahvctl compare: no run completed", file=sys.stderr)
+        print("fahvctl compare: no run completed: no design survives", file=sys.stderr)
         return 1
     return 0

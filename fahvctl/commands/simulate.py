@@ -33,7 +33,11 @@ def register(sub) -> None:
         "--schedule-qbar", action="store_true", help="schedule the elevator gain on qbar"
     )
     add_model_argument(p)
-    p.add_argument("--save", metavar="PATH", help="write the result as .npz")
+    p.add_argument(
+        "--save",
+        metavar="PATH",
+        help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
 
@@ -69,6 +73,10 @@ def run(args) -> int:
 
     if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:
         raise InputError("--sample-time must be positive; --substeps, --record-every >= 1")
+    if args.save is not None:
+        from fahvctl.studies.outputs import save_target
+
+        args.save = save_target(args.save)  # checked before any work
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     if not tp.success:
@@ -95,7 +103,8 @@ def run(args) -> int:
         actuator=act,
     )
     if args.save:
-        res.save(args.save)
+        args.save.parent.mkdir(parents=True, exist_ok=True)
+        print(f"saved {res.save(args.save)}", file=sys.stderr)
     info = summary(res)
     if args.json:
         print_json(info)

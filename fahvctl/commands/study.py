@@ -7,7 +7,7 @@ import sys
 import time
 from pathlib import Path
 
-from fahvctl.commands.common import finite_float
+from fahvctl.commands.common import cli_options, finite_float
 from fahvctl.errors import InputError
 
 
@@ -56,6 +56,11 @@ def register(sub) -> None:
 
 def _common(p, sample_time: bool = True) -> None:
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that already holds files (replaced whole, at the end)",
+    )
     p.add_argument("--model", default="flexible", metavar="NAME|PATH", help="truth model")
     p.add_argument("--design", default="wang2013", metavar="PATH", help="SMC design file")
     p.add_argument("--t-final", type=finite_float, default=200.0, help="horizon [s]")
@@ -81,12 +86,16 @@ def _check(args) -> None:
 
     load_parameters(args.model)  # fail early, with the loader's message
     load_design(args.design)
+    from fahvctl.studies.outputs import check_study_target
+
+    check_study_target(args.out, args.overwrite)  # inputs, then the output folder, then work
 
 
 def run_seed(args) -> int:
     """Run the seed study and write its outputs."""
     _check(args)
     from fahvctl.studies import seed as study
+    from fahvctl.studies.outputs import study_folder
     from fahvctl.studies.report import write_seed_study
 
     other = None if args.compare_model.lower() == "none" else args.compare_model
@@ -104,7 +113,10 @@ def run_seed(args) -> int:
     print(f"fahvctl study seed: {len(cases) + len(sweep)} runs -> {args.out}", file=sys.stderr)
     results = study.run_cases(cases + sweep)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_seed_study(args.out, results[: len(cases)], results[len(cases) :], command)
+    with study_folder(args.out, args.overwrite) as tmp:
+        doc = write_seed_study(
+            tmp, results[: len(cases)], results[len(cases) :], command, cli_options(args)
+        )
     _summary(doc, args.out, time.perf_counter() - t0)
     return 0
 
@@ -124,6 +136,7 @@ def run_sample_time(args) -> int:
     """Run the sample-time study."""
     _check(args)
     from fahvctl.studies import seed as study
+    from fahvctl.studies.outputs import study_folder
     from fahvctl.studies.report import write_sample_time_study
 
     try:
@@ -154,7 +167,8 @@ def run_sample_time(args) -> int:
     results = study.run_cases(cases)
     rows = study.sample_time_table(results)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_sample_time_study(args.out, results, rows, command)
+    with study_folder(args.out, args.overwrite) as tmp:
+        doc = write_sample_time_study(tmp, results, rows, command, cli_options(args))
     print(f"wrote {args.out}/report.md, sample_time.json, sample_time.csv, sample_time.png")
     for r in rows:
         status = "ok" if r["success"] else "diverged"

@@ -7,18 +7,31 @@ DataFrame and saves to ``.npz`` with its metadata as JSON, without pickles.
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
+import os
+import secrets
 from collections.abc import Mapping
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
+from fahvctl.errors import InputError
 from fahvctl.model import physics
 from fahvctl.sim.controllers import CONTROL_OUTPUT_NAMES, REFERENCE_NAMES, _reduce_frozen
 
-__all__ = ["STATUS_MESSAGES", "SimulationResult"]
+__all__ = ["STATUS_MESSAGES", "ResultFileError", "SimulationResult"]
+
+
+class ResultFileError(InputError):
+    """A file that :meth:`SimulationResult.load` cannot read as a result (CLI exit 2).
+
+    Raised for a missing or unreadable file, random bytes, a truncated or damaged archive,
+    a foreign ``.npz`` and a missing entry; never numpy's or zipfile's own errors.
+    """
+
 
 STATUS_MESSAGES = MappingProxyType(
     {
@@ -260,7 +273,8 @@ class SimulationResult:
         Parameters
         ----------
         path : str or Path
-            Destination; ``.npz`` is appended by numpy when missing.
+            Destination; ``.npz`` is appended when missing. Written atomically (a
+            temporary file in the same folder, then :func:`os.replace`).
 
         Returns
         -------
@@ -271,23 +285,80 @@ class SimulationResult:
         if path.suffix != ".npz":
             path = path.with_name(path.name + ".npz")
         arrays = {name: np.array(getattr(self, name)) for name in _ARRAY_FIELDS}
-        np.savez_compressed(path, metadata=np.array(json.dumps(self.metadata())), **arrays)
+        # atomic: a temporary file beside the target, then os.replace; a killed run leaves
+        # the old file or none, never a truncated one under the target's name
+        tmp = path.with_name(f".{path.name}.{os.getpid()}-{secrets.token_hex(4)}.partial")
+        fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)  # umask applies
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez_compressed(fh, metadata=np.array(json.dumps(self.metadata())), **arrays)
+                fh.flush()
+                os.fsync(fh.fileno())
+            os.replace(tmp, path)
+        except BaseException:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            raise
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
-        """Read a result written by :meth:`save` (``allow_pickle=False``).
+        """Read a result written by :meth:`save` (arrays and JSON only, no pickles).
+
+        Parameters
+        ----------
+        path : str or Path
+            An ``.npz`` file written by :meth:`save`.
+
+        Returns
+        -------
+        SimulationResult
 
         Raises
         ------
-        ValueError
-            When the file is not a fahvctl simulation result.
+        ResultFileError
+            The only error for a file that cannot be read as a result: missing or
+            unreadable, truncated or damaged, not an ``.npz`` archive, a foreign ``.npz``
+            (no fahvctl metadata), or one with a missing or malformed entry.
         """
-        with np.load(Path(path), allow_pickle=False) as data:
-            meta = json.loads(str(data["metadata"]))
-            if meta.get("format") != _FORMAT:
-                raise ValueError(f"{path}: not a {_FORMAT} file")
-            arrays = {name: data[name] for name in _ARRAY_FIELDS}
+        path = Path(path)
+        try:
+            data = np.load(path, allow_pickle=False)
+        except OSError as exc:
+            raise ResultFileError(
+                f"{path}: cannot read ({exc.strerror or type(exc).__name__})"
+            ) from None
+        except Exception as exc:  # noqa: BLE001 - numpy's own message hints at pickles
+            raise ResultFileError(
+                f"{path}: not a readable fahvctl result (truncated, damaged or not an .npz "
+                f"archive: {type(exc).__name__})"
+            ) from None
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ResultFileError(f"{path}: not a fahvctl result (a bare .npy array)")
+        with data:
+            try:
+                return cls._from_archive(path, data)
+            except ResultFileError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - truncated or damaged members
+                raise ResultFileError(
+                    f"{path}: damaged fahvctl result ({type(exc).__name__})"
+                ) from None
+
+    @classmethod
+    def _from_archive(cls, path: Path, data) -> SimulationResult:
+        if "metadata" not in data.files:
+            raise ResultFileError(f"{path}: not a fahvctl result (no metadata entry)")
+        meta = json.loads(str(data["metadata"]))
+        if not isinstance(meta, dict) or meta.get("format") != _FORMAT:
+            raise ResultFileError(f"{path}: not a {_FORMAT} file")
+        missing = [name for name in _ARRAY_FIELDS if name not in data.files]
+        keys = ("success", "status", "message", "saturated_time", "rate_limited_time",
+                "provenance", *_NAME_FIELDS.values())  # fmt: skip
+        missing += [k for k in keys if k not in meta]
+        if missing:
+            raise ResultFileError(f"{path}: damaged fahvctl result (missing {', '.join(missing)})")
+        arrays = {name: data[name] for name in _ARRAY_FIELDS}
         kwargs = {k: tuple(meta[k]) for k in _NAME_FIELDS.values()}
         return cls(
             **arrays,

@@ -36,6 +36,8 @@ __all__ = [
     "Comparison",
     "controller_names",
     "run_comparison",
+    "select",
+    "verdict",
 ]
 
 SCORE_SCALES = (5.0, 10.0)
@@ -243,6 +245,86 @@ def _rank(runs: Sequence[Run]) -> list:
     return [(i + 1, r.controller, r.score, _reason(r)) for i, r in enumerate(list(done) + failed)]
 
 
+def _check_names(what: str, names) -> None:
+    """Refuse an empty selection, an empty name or a name given twice (None means all)."""
+    if names is None:
+        return
+    names = [n.name if isinstance(n, Scenario) else n for n in names]
+    if not names:
+        raise InputError(f"{what}: the list is empty (omit it to use every one)")
+    if any(not str(n).strip() for n in names):
+        raise InputError(f"{what}: empty name in {','.join(map(str, names))!r}")
+    seen = set()
+    for n in names:
+        if n in seen:
+            raise InputError(f"{what}: {n!r} is given twice")
+        seen.add(n)
+
+
+def select(
+    scenarios: Sequence[str | Scenario] | None = None, controllers: Sequence[str] | None = None
+) -> tuple[list, list]:
+    """The scenarios (loaded) and controller names a study runs, checked before any work.
+
+    ``None`` means every one; an empty list, an empty name, a name given twice and an
+    unknown name are refused.
+
+    Returns
+    -------
+    tuple
+        ``(list of Scenario, list of str)``.
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+    """
+    _check_names("scenarios", scenarios)
+    _check_names("controllers", controllers)
+    scen = [
+        s if isinstance(s, Scenario) else load_scenario(s)
+        for s in (builtin_scenarios() if scenarios is None else scenarios)
+    ]
+    _check_names("scenarios", [s.name for s in scen])
+    names = list(CONTROLLERS if controllers is None else controllers)
+    unknown = [n for n in names if n not in CONTROLLERS]
+    if unknown:
+        raise InputError(f"unknown controller {unknown[0]!r}; available: {', '.join(CONTROLLERS)}")
+    return scen, names
+
+
+def verdict(comparison: Comparison, scenario: str) -> tuple[str | None, str]:
+    """The best design of one scenario, or None with the reason none is named.
+
+    No best is named when no design completed the scenario ("no design survives"), or when
+    a design could not be built or run in it (the ranking would leave it out unseen).
+
+    Parameters
+    ----------
+    comparison : Comparison
+    scenario : str
+
+    Returns
+    -------
+    tuple
+        ``(controller or None, sentence)``.
+    """
+    runs = [r for r in comparison.runs if r.scenario == scenario]
+    unbuilt = [r.controller for r in runs if r.result is None]
+    done = [r for r in runs if r.success]
+    if not done:
+        text = f"no design survives {scenario}: none of the {len(runs)} runs completed"
+        if unbuilt:
+            text += f" ({', '.join(unbuilt)} could not be built or run)"
+        return None, text
+    if unbuilt:
+        return None, (
+            f"no best named in {scenario}: {', '.join(unbuilt)} could not be built or run, "
+            "so the ranking is incomplete"
+        )
+    rank = comparison.rankings[scenario][0]
+    return rank[1], f"best in {scenario}: {rank[1]} ({rank[3]})"
+
+
 def _sha256(path: Path) -> str | None:
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
@@ -258,6 +340,7 @@ def run_comparison(
     sample_time: float = 1e-3,
     record_every: int = 20,
     progress: bool = True,
+    overrides: dict | None = None,
 ) -> Comparison:
     """Run the comparative study.
 
@@ -275,6 +358,9 @@ def run_comparison(
         Decimation of the recorded samples.
     progress : bool, optional
         Show a tqdm progress bar on stderr.
+    overrides : dict, optional
+        More options to record in the provenance (the CLI's), beside ``t_final``,
+        ``sample_time`` and ``record_every``.
 
     Returns
     -------
@@ -286,16 +372,10 @@ def run_comparison(
         Unknown scenario or controller, or a non-positive ``t_final``.
     """
     from fahvctl.model.trim import trim
-    from fahvctl.sim.engine import _versions, simulate
+    from fahvctl.provenance import provenance
+    from fahvctl.sim.engine import simulate
 
-    scen = [
-        s if isinstance(s, Scenario) else load_scenario(s)
-        for s in (scenarios or builtin_scenarios())
-    ]
-    names = list(controllers or CONTROLLERS)
-    unknown = [n for n in names if n not in CONTROLLERS]
-    if unknown:
-        raise InputError(f"unknown controller {unknown[0]!r}; available: {', '.join(CONTROLLERS)}")
+    scen, names = select(scenarios, controllers)
     if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
         raise InputError(f"t_final must be positive, got {t_final!r}")
     bar = None
@@ -404,9 +484,13 @@ def run_comparison(
         rankings=rankings,
         t_final=t_final,
         success=completed > 0,
-        message=f"{completed} of {len(runs)} runs completed",
+        message=f"{completed} of {len(runs)} runs completed"
+        + ("; no design survives any scenario" if completed == 0 else ""),
         provenance={
-            **_versions(),
+            **provenance(
+                {"t_final": t_final, "sample_time": sample_time, "record_every": record_every}
+                | dict(overrides or {})
+            ),
             "parameters": param_sets,
             "designs": designs,
             "scenarios": {s.name: {"file": s.origin, "sha256": s.sha256} for s in scen},

@@ -11,6 +11,8 @@ import math
 import numpy as np
 
 __all__ = [
+    "mark_run_span",
+    "scale_to_band",
     "figure_tracking",
     "figure_states",
     "figure_sliding",
@@ -28,11 +30,72 @@ def _new(rows, cols, size=(11, 7)):
     return fig, axes
 
 
+def _stop_reason(result) -> str:
+    """The engine's reason for stopping, without its leading "diverged at t = ... s: "."""
+    return result.message.split(": ", 1)[-1] if ": " in result.message else result.message
+
+
+def mark_run_span(axes, result) -> str:
+    """Draw every panel on the run's own time span and mark where a diverged run stopped.
+
+    The x axis ends at the last recorded sample (a run that stopped at 3.4 s is drawn on
+    0-3.4 s, not on its planned horizon; 2 % more for a diverged run, to show the marker).
+    A diverged run gets a dashed red line at its stop time on every panel
+    (``gid="divergence"``).
+
+    Returns
+    -------
+    str
+        For a diverged run, the note to show on the figure (stop time and the engine's
+        reason); otherwise ``""``.
+    """
+    axes = list(np.ravel(axes))
+    t = np.asarray(result.time)
+    if t.size == 0:
+        return "" if result.success else f"no sample recorded: {result.message}"
+    t0, t_end = float(t[0]), float(t[-1])
+    # a diverged run keeps 2 % of room after its stop so the marker is not on the frame
+    right = t_end + (0.0 if result.success else 0.02 * (t_end - t0))
+    for ax in axes:
+        if right > t0:
+            ax.set_xlim(t0, right)
+        if not result.success:
+            ax.axvline(t_end, color="firebrick", ls="--", lw=1.0, gid="divergence")
+    if result.success:
+        return ""
+    return f"DIVERGED at t = {t_end:.4g} s (dashed red line): {_stop_reason(result)}"
+
+
+def scale_to_band(ax, values, lower: float, upper: float, unit: str = "") -> None:
+    """Keep an input panel on the actuator's band when the command leaves it far behind.
+
+    When the plotted ``values`` leave ``[lower, upper]`` by more than half the band's width
+    (a diverging command of 1e6), the y axis shows the band with that margin and a note
+    gives the extreme value, instead of being set by it.
+    """
+    values = np.asarray(values, dtype=float)
+    values = values[np.isfinite(values)]
+    if values.size == 0:
+        return
+    pad = 0.5 * (upper - lower)
+    lo, hi = float(values.min()), float(values.max())
+    if lo >= lower - pad and hi <= upper + pad:
+        return
+    ax.set_ylim(lower - pad, upper + pad)
+    extreme = hi if hi - upper >= lower - lo else lo
+    ax.text(
+        0.01, 0.02, f"command off scale (reaches {extreme:.3g}{unit})",
+        transform=ax.transAxes, fontsize=7, color="firebrick", gid="off-scale",
+        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8, "pad": 1},
+    )  # fmt: skip
+
+
 def _finish(fig, axes, cr, title):
     for ax in axes.flat:
         ax.grid(alpha=0.3)
         if cr.case.true_effectiveness < 1.0:
             ax.axvline(cr.case.t_fault, color="firebrick", lw=0.8, ls=":")
+    note = mark_run_span(axes, cr.result)
     for ax in axes[-1]:
         ax.set_xlabel("time [s]")
     label = cr.params.label()
@@ -42,7 +105,12 @@ def _finish(fig, axes, cr, title):
             0.01, 0.005, "ILLUSTRATIVE parameter set (not published coefficients)",
             fontsize=8, color="firebrick",
         )  # fmt: skip
-    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
+    top = 0.95
+    if note:
+        fig.text(0.5, 0.915, note, ha="center", va="top", fontsize=8, color="firebrick",
+                 gid="divergence-note")  # fmt: skip
+        top = 0.89
+    fig.tight_layout(rect=(0, 0.02, 1, top))
     return fig
 
 
@@ -67,10 +135,18 @@ def figure_tracking(cr):
     ax[1, 0].plot(t, r["Phi_c"], lw=0.8, label="Phi_c applied")
     ax[1, 0].set_ylabel("Phi_c [-]")
     ax[1, 0].legend(fontsize=8)
+    scale_to_band(ax[1, 0], r["Phi_c_cmd"], cr.params["Phi_min"], cr.params["Phi_max"])
     ax[1, 1].plot(t, np.degrees(r["delta_e_cmd"]), lw=0.8, label="commanded")
     ax[1, 1].plot(t, np.degrees(r["delta_e"]), lw=0.8, label="applied")
     ax[1, 1].set_ylabel("delta_e [deg]")
     ax[1, 1].legend(fontsize=8)
+    scale_to_band(
+        ax[1, 1],
+        np.degrees(r["delta_e_cmd"]),
+        math.degrees(cr.params["delta_e_min"]),
+        math.degrees(cr.params["delta_e_max"]),
+        " deg",
+    )
     return _finish(fig, ax, cr, "Fig. 1: regulated outputs and control inputs")
 
 
@@ -128,11 +204,19 @@ def figure_variants(results):
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    t_end = 0.0
     for cr in results:
         r = cr.result
         lbl = cr.case.label + ("" if r.success else f" (stopped t={r.final_time:.1f} s)")
-        ax[0].plot(r.time, np.asarray(r["V"]) - np.asarray(r["V_d"]), lw=0.9, label=lbl)
-        ax[1].plot(r.time, np.asarray(r["h"]) - np.asarray(r["h_d"]), lw=0.9, label=lbl)
+        for a, (sig, ref) in zip(ax, (("V", "V_d"), ("h", "h_d")), strict=True):
+            e = np.asarray(r[sig]) - np.asarray(r[ref])
+            (line,) = a.plot(r.time, e, lw=0.9, label=lbl)
+            if not r.success and r.time.size:
+                a.plot(r.time[-1], e[-1], "x", ms=9, color=line.get_color(), gid="divergence")
+        if r.time.size:
+            t_end = max(t_end, float(r.time[-1]))
+    if t_end > 0:
+        ax[1].set_xlim(0.0, t_end)
     ax[0].set_ylabel("e_V = V - V_d [ft/s]")
     ax[1].set_ylabel("e_h = h - h_d [ft]")
     ax[1].set_xlabel("time [s]")
@@ -141,7 +225,10 @@ def figure_variants(results):
         a.legend(fontsize=8)
     ax[1].set_yscale("symlog", linthresh=1.0)
     ax[0].set_yscale("symlog", linthresh=1.0)
-    fig.suptitle("Tracking errors: the paper's law and the calibrated chain, both parameter sets")
+    fig.suptitle(
+        "Tracking errors: the paper's law and the calibrated chain, both parameter sets"
+        + ("; x: where a run stopped" if not all(cr.result.success for cr in results) else "")
+    )
     fig.tight_layout()
     return fig
 

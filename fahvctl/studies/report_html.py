@@ -186,6 +186,8 @@ def write_html(comparison, path: str | Path) -> Path:
     """Write the self-contained HTML report to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    from fahvctl.studies.compare import verdict
+
     prov = comparison.provenance
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
@@ -194,7 +196,11 @@ def write_html(comparison, path: str | Path) -> Path:
         "<h1>fahvctl comparative study</h1>",
         f"<p>{html.escape(comparison.message)}. fahvctl {html.escape(str(prov.get('fahvctl')))},"
         f" git {html.escape(str(prov.get('git_commit')))}.</p>",
-    ]
+        "<ul>"
+        + "".join(f"<li>{html.escape(verdict(comparison, sc.name)[1])}</li>"
+                  for sc in comparison.scenarios)
+        + "</ul>",
+    ]  # fmt: skip
     labels = sorted({p["label"] for p in prov["parameters"].values()})
     if any(p["illustrative"] for p in prov["parameters"].values()):
         parts.append(
@@ -223,6 +229,8 @@ def write_html(comparison, path: str | Path) -> Path:
             f"{html.escape(Path(s.origin).name)}).</p>"
         )
         parts.append("<h3>Ranking</h3>")
+        best, sentence = verdict(comparison, s.name)
+        parts.append(f"<p class='{'verdict' if best else 'fail'}'>{html.escape(sentence)}.</p>")
         parts.append(_table(["rank", "controller", "score", "reason"],
                             comparison.rankings[s.name], left=0))  # fmt: skip
         rows = []

@@ -3,9 +3,9 @@
 A study writes into a temporary sibling folder (``.NAME.partial-XXXX`` beside ``NAME``),
 lists every file in ``manifest.json`` with its sha256 and size, and renames the folder to
 its name at the end: the folder under the target name is complete or absent. A killed run
-leaves only the hidden ``.partial`` sibling. A folder that already holds results is
-replaced whole, and only when the caller says so (``overwrite=True``, the CLI's
-``--overwrite``).
+leaves only the hidden ``.partial`` sibling, which the next run into the same target
+removes. A folder that already holds results is replaced whole, and only when the caller
+says so (``overwrite=True``, the CLI's ``--overwrite``).
 
 :func:`verify` checks a folder against its manifest (``fahvctl verify DIR``).
 
@@ -41,6 +41,7 @@ __all__ = [
     "Verification",
     "check_writable",
     "check_study_target",
+    "remove_stale_siblings",
     "save_target",
     "study_folder",
     "write_manifest",
@@ -66,6 +67,34 @@ def _sibling_folder(out: Path, tag: str) -> Path:
         except FileExistsError:  # pragma: no cover - 32 random bits
             continue
         return path
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # pragma: no cover - another user's process
+        return True
+    return True
+
+
+def remove_stale_siblings(out: Path) -> list[Path]:
+    """Remove the temporary siblings of ``out`` left by killed runs (their process is gone).
+
+    Returns
+    -------
+    list of Path
+        The folders removed.
+    """
+    removed = []
+    for tag in ("partial", "old"):
+        for path in Path(out).parent.glob(f".{Path(out).name}.{tag}-*-*"):
+            pid = path.name.rsplit("-", 2)[-2]
+            if path.is_dir() and pid.isdigit() and not _pid_alive(int(pid)):
+                shutil.rmtree(path, ignore_errors=True)
+                removed.append(path)
+    return removed
 
 
 def _nearest_existing(path: Path) -> Path:
@@ -242,6 +271,7 @@ def study_folder(out: str | Path, overwrite: bool = False) -> Iterator[Path]:
     out = Path(os.path.abspath(out))
     check_study_target(out, overwrite)
     out.parent.mkdir(parents=True, exist_ok=True)
+    remove_stale_siblings(out)
     tmp = _sibling_folder(out, "partial")
     try:
         yield tmp

@@ -195,11 +195,27 @@ def _claims_table(cr) -> list[str]:
     return lines
 
 
+def _final_against_command(cr) -> tuple[float, float]:
+    """Final ``V - V_cmd`` [ft/s] and ``h - h_cmd`` [ft]: against the step command (the
+    claims' measure), not the prefiltered reference ``V_d``, ``h_d`` (the metrics')."""
+    r = cr.result
+    if not r.time.size:
+        return math.nan, math.nan
+    return (
+        float(r["V"][-1]) - (cr.trim_point.velocity + cr.case.delta_velocity),
+        float(r["h"][-1]) - (cr.trim_point.altitude + cr.case.delta_altitude),
+    )
+
+
 def _numbers_table(results) -> list[str]:
     lines = [
-        "| case | run | final e_V [ft/s] | final e_h [ft] | max abs e_V | max abs e_h | "
-        "theta_hat(end) | implied E | delta_e saturated [s] | delta_e chattering [deg/s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | run | final V - V_cmd, against the step command [ft/s] | "
+        "final h - h_cmd, against the step command [ft] | "
+        "final e_V = V - V_d, against the prefiltered reference [ft/s] | "
+        "final e_h = h - h_d, against the prefiltered reference [ft] | max abs e_V | "
+        "max abs e_h | theta_hat(end) | implied E | delta_e saturated [s] | "
+        "delta_e chattering [deg/s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for cr in results:
         m = cr.metrics
@@ -208,8 +224,10 @@ def _numbers_table(results) -> list[str]:
         de = m.get("inputs", {}).get("delta_e", {})
         run = "completed" if cr.result.success else f"stopped: {cr.result.message}"
         chat = de.get("chattering_index_per_s")
+        cmd_v, cmd_h = _final_against_command(cr)
         lines.append(
-            f"| {cr.case.label} | {run} | {_fmt(vt.get('final_error'), '+.3f')} | "
+            f"| {cr.case.label} | {run} | {_fmt(cmd_v, '+.3f')} | {_fmt(cmd_h, '+.3f')} | "
+            f"{_fmt(vt.get('final_error'), '+.3f')} | "
             f"{_fmt(ht.get('final_error'), '+.3f')} | {_fmt(vt.get('max_abs_error'))} | "
             f"{_fmt(ht.get('max_abs_error'))} | {_fmt(ad.get('theta_hat_final'))} | "
             f"{_fmt(ad.get('implied_effectiveness'))} | {_fmt(de.get('saturated_time_s'))} | "
@@ -346,7 +364,16 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     ]
     for cr in results:
         L += [f"### `{cr.case.label}`", ""] + _claims_table(cr) + [""]
-    L += ["## Key numbers", ""] + _numbers_table(results) + [""]
+    L += [
+        "## Key numbers",
+        "",
+        "Two final errors are given for each run: against the **step command** (V - V_cmd, "
+        "h - h_cmd, what the claims above judge) and against the **prefiltered reference** "
+        "the controller tracks (e_V = V - V_d, e_h = h - h_d, what the metrics use). They "
+        "differ by what is left of the prefilter's transient at the end of the run.",
+        "",
+    ]
+    L += _numbers_table(results) + [""]
     th = head.metrics.get("adaptive", {})
     L += [
         "## theta_hat against the paper's reading of it",
@@ -384,7 +411,8 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     if regularization:
         L += ["", "## Effect of the s/||s|| regularization", ""]
         L += [
-            "| epsilon | run | final e_V [ft/s] | final e_h [ft] | theta_hat(end) | "
+            "| epsilon | run | final e_V = V - V_d, against the prefiltered reference [ft/s] | "
+            "final e_h = h - h_d, against the prefiltered reference [ft] | theta_hat(end) | "
             "delta_e chattering [deg/s] | delta_e saturated [s] |",
             "| --- | --- | --- | --- | --- | --- | --- |",
         ]
@@ -436,8 +464,10 @@ def _rigid_flexible(results) -> list[str]:
             parts.append(
                 f"`{cr.case.label}`: "
                 + ("completed" if cr.result.success else f"stopped ({cr.result.message})")
-                + f", final e_V {_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} ft/s, "
-                f"final e_h {_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
+                + ", final e_V = V - V_d (against the prefiltered reference) "
+                f"{_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} ft/s, "
+                "final e_h = h - h_d "
+                f"{_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
             )
         lines.append(f"- {variant}: " + "; ".join(parts) + ".")
     lines += [

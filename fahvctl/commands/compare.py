@@ -1,7 +1,10 @@
 """``fahvctl compare``: every controller in every scenario, an HTML report and CSV tables.
 
 Exit status: 0 when the study ran and the report was written (diverged runs are reported in
-it, not raised), 1 when no run completed, 2 for bad input (unknown scenario or controller).
+it, not raised), 1 when no run completed ("no design survives"), 2 for bad input (unknown,
+empty or repeated scenario or controller names; an output folder that cannot be written, or
+that holds files without ``--overwrite``). A scenario names a best design only when every
+design was built and at least one completed it.
 """
 
 from __future__ import annotations

@@ -2,9 +2,10 @@
 
 Not a test: it prints its figures and never fails on a slow machine.
 
-Loop: the flexible FAHV plant (13 states, three bending modes), the LQR-with-integral test
-controller gain-scheduled on dynamic pressure (``fahvctl.designs.lqr_integral``, mildly
-nonlinear), the seed's second-order prefilter for a +100 ft/s, +1000 ft maneuver, saturation at
+Loop: the flexible FAHV plant (13 states, three bending modes), the LQR with integral action
+gain-scheduled on dynamic pressure (the registry's ``"lqr"`` with
+``schedule_dynamic_pressure=True, anti_windup=False``, mildly nonlinear), the seed's
+second-order prefilter for a +100 ft/s, +1000 ft maneuver, saturation at
 the parameter set's input limits. 200 s of flight.
 
 Cases, all in this process:
@@ -38,12 +39,12 @@ _FIRST_RESULT = r"""
 import time
 t0 = time.perf_counter()
 from fahvctl import trim
-from fahvctl.designs.lqr_integral import design
+from fahvctl import designs
 from fahvctl.sim.references import prefilter_reference
 from fahvctl.sim.engine import simulate
 t_import = time.perf_counter() - t0
 tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
-ctrl = design(tp, schedule_dynamic_pressure=True)
+ctrl = designs.create("lqr", tp, schedule_dynamic_pressure=True, anti_windup=False)
 ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=100.0, delta_altitude=1000.0)
 t1 = time.perf_counter()
 res = simulate(tp.params, ctrl, ref, x0=tp, t_final=%r)
@@ -54,12 +55,11 @@ print(f"{t_import:.3f} {t_sim:.3f} {time.perf_counter() - t0:.3f}")
 
 
 def _setup():
-    from fahvctl import trim
-    from fahvctl.designs.lqr_integral import design
+    from fahvctl import designs, trim
     from fahvctl.sim.references import prefilter_reference
 
     tp = trim(7846.4, 85000.0, 0.0, "flexible", throw=True)
-    ctrl = design(tp, schedule_dynamic_pressure=True)
+    ctrl = designs.create("lqr", tp, schedule_dynamic_pressure=True, anti_windup=False)
     ref = prefilter_reference(
         tp.velocity, tp.altitude, delta_velocity=100.0, delta_altitude=1000.0
     )

@@ -29,7 +29,13 @@ from fahvctl.designs.smc_design import Design, load_design
 from fahvctl.model.trim import TrimPoint
 from fahvctl.sim.controllers import Controller
 
-__all__ = ["linear_design", "frozen_adaptation_smc", "linear_smc"]
+__all__ = [
+    "linear_design",
+    "frozen_adaptation_smc",
+    "linear_smc",
+    "create_frozen",
+    "create_linear",
+]
 
 _EXPONENTS = ("a1V", "a2V", "a3V", "a1h", "a2h", "a3h", "a4h")
 
@@ -85,3 +91,13 @@ def linear_smc(
     return smc_controller(
         linear_design(design), trim_point, chain_offset=chain_offset, name="linear-smc"
     )
+
+
+def create_frozen(trim_point: TrimPoint, *, design: Design | str | None = None) -> Controller:
+    """Registry factory (``"afts-smc-frozen"``): :func:`frozen_adaptation_smc`."""
+    return frozen_adaptation_smc(trim_point, "wang2013" if design is None else design)
+
+
+def create_linear(trim_point: TrimPoint, *, design: Design | str | None = None) -> Controller:
+    """Registry factory (``"linear-smc"``): :func:`linear_smc`."""
+    return linear_smc(trim_point, "wang2013" if design is None else design)

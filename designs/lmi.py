@@ -41,6 +41,7 @@ __all__ = [
     "vertex_set",
     "solve_lmi",
     "lmi_controller",
+    "create",
 ]
 
 REDUCED_STATES = ("V", "gamma", "h", "alpha", "Q", "Phi", "Phi_dot")
@@ -414,3 +415,20 @@ def lmi_controller(
         design_file=design["file"],
         extra={"certificate": sol.certificate()},
     )
+
+
+def create(trim_point: TrimPoint, *, design: str | Path | None = None) -> Controller:
+    """Registry factory (``"lmi"``): :func:`lmi_controller` at ``trim_point``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Design trim (the vertex set is built around it).
+    design : str or Path, optional
+        Design file (default ``"lmi"``).
+
+    Returns
+    -------
+    Controller
+    """
+    return lmi_controller(trim_point, "lmi" if design is None else design)

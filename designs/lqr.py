@@ -23,7 +23,7 @@ from fahvctl.model.linearize import linearize
 from fahvctl.model.trim import TrimPoint, trim
 from fahvctl.sim.controllers import Controller
 
-__all__ = ["load_lqr_design", "lqr_gain", "lqr_controller"]
+__all__ = ["load_lqr_design", "lqr_gain", "lqr_controller", "create"]
 
 _NX = physics.N_STATES
 
@@ -102,6 +102,7 @@ def lqr_controller(
     design: dict | str | Path = "lqr",
     *,
     anti_windup: bool = True,
+    schedule_dynamic_pressure: bool = False,
     name: str | None = None,
 ) -> Controller:
     """Build the comparison LQR at a trim point.
@@ -115,6 +116,9 @@ def lqr_controller(
         A :func:`load_lqr_design` result, a built-in name or a path.
     anti_windup : bool, optional
         ``False`` drops the back-calculation (the windup ablation).
+    schedule_dynamic_pressure : bool, optional
+        Scale the elevator deviation by ``qbar_trim / qbar``
+        (:mod:`fahvctl.designs.statefeedback`).
     name : str, optional
         Controller name (default ``"lqr"``, ``"lqr-noaw"`` without anti-windup).
 
@@ -148,5 +152,36 @@ def lqr_controller(
         method="ct.lqr with integral_action on V and h (13-state linearization), "
         "Bryson weights, back-calculation anti-windup",
         design_file=design["file"],
+        schedule_dynamic_pressure=schedule_dynamic_pressure,
         extra={"closed_loop_poles_max_real": float(np.max(np.real(poles)))},
+    )
+
+
+def create(
+    trim_point: TrimPoint,
+    *,
+    design: str | Path | None = None,
+    anti_windup: bool = True,
+    schedule_dynamic_pressure: bool = False,
+) -> Controller:
+    """Registry factory (``"lqr"``): :func:`lqr_controller` at ``trim_point``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Design trim.
+    design : str or Path, optional
+        Design file (default ``"lqr"``).
+    anti_windup, schedule_dynamic_pressure : bool, optional
+        See :func:`lqr_controller`.
+
+    Returns
+    -------
+    Controller
+    """
+    return lqr_controller(
+        trim_point,
+        "lqr" if design is None else design,
+        anti_windup=anti_windup,
+        schedule_dynamic_pressure=schedule_dynamic_pressure,
     )

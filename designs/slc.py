@@ -27,8 +27,18 @@ from numba import njit
 from fahvctl.designs.design_files import read_design_file
 from fahvctl.model import layout as ix
 from fahvctl.model import physics
+from fahvctl.model.signals import X_ALPHA, X_GAMMA, X_H, X_PHI, X_Q, X_V
 from fahvctl.model.trim import TrimPoint, trim
 from fahvctl.sim.controllers import Controller, controller_function
+from fahvctl.sim.signals import (
+    N_COMMANDS,
+    OUT_DELTA_E_CMD,
+    OUT_PHI_C_CMD,
+    R_H_D,
+    R_H_D_DOT,
+    R_V_D,
+    R_V_D_DOT,
+)
 
 __all__ = [
     "STATE_NAMES",
@@ -38,6 +48,7 @@ __all__ = [
     "load_slc_design",
     "loop_bandwidths",
     "slc_controller",
+    "create",
 ]
 
 STATE_NAMES = (
@@ -55,6 +66,9 @@ STATE_NAMES = (
 DIAGNOSTIC_NAMES = ("e_V", "e_h", "gamma_d", "theta_d", "Q_d")
 """Diagnostics: tracking errors [ft/s, ft] and the raw virtual controls [rad, rad, rad/s]."""
 
+OUT_E_V, OUT_E_H, OUT_GAMMA_D, OUT_THETA_D, OUT_Q_D = range(N_COMMANDS, N_COMMANDS + 5)
+"""Output indices of :data:`DIAGNOSTIC_NAMES`, after the two commands."""
+
 GAIN_NAMES = ("kV", "kVI", "kh", "khI", "kgamma", "ktheta", "kQ")
 FILTER_NAMES = ("omega_gamma", "zeta_gamma", "omega_theta", "zeta_theta", "omega_Q", "zeta_Q")
 
@@ -71,28 +85,28 @@ P_VEHICLE = 16
 def _chain(z, y, r, p, out):
     """Evaluate the loops: out = (Phi_c, delta_e, e_V, e_h, gamma_d, theta_d, Q_d)."""
     pv = p[P_VEHICLE:]
-    V = y[0]
+    V = y[X_V]
     if V < 1.0:
         V = 1.0  # python-control evaluates outputs at zero input: keep them finite
-    gamma = y[1]
-    h = y[2]
-    alpha = y[3]
-    Q = y[4]
-    Phi = y[11]
+    gamma = y[X_GAMMA]
+    h = y[X_H]
+    alpha = y[X_ALPHA]
+    Q = y[X_Q]
+    Phi = y[X_PHI]
     m = pv[ix.MASS]
     g = pv[ix.GRAVITY]
-    e_v = y[0] - r[0]
-    e_h = y[2] - r[4]
+    e_v = y[X_V] - r[R_V_D]
+    e_h = y[X_H] - r[R_H_D]
     # --- velocity: dynamic inversion through Phi (thrust is affine in Phi) -----------------
     _, _, drag, t0, _, _, _, _, _ = physics.forces(V, h, alpha, 0.0, 0.0, 0.0, 0.0, 0.0, pv)
     _, _, _, t1, _, _, _, _, _ = physics.forces(V, h, alpha, 0.0, 1.0, 0.0, 0.0, 0.0, pv)
-    v_dot_des = r[1] - p[P_KV] * e_v - p[P_KVI] * z[0]
+    v_dot_des = r[R_V_D_DOT] - p[P_KV] * e_v - p[P_KVI] * z[0]
     t_phi = (t1 - t0) * math.cos(alpha)
     if abs(t_phi) < 1e-9:
         t_phi = 1e-9
     phi_c = (m * (v_dot_des + g * math.sin(gamma)) + drag - t0 * math.cos(alpha)) / t_phi
     # --- altitude -> gamma_d ---------------------------------------------------------------
-    s = (r[5] - p[P_KH] * e_h - p[P_KHI] * z[1]) / V
+    s = (r[R_H_D_DOT] - p[P_KH] * e_h - p[P_KHI] * z[1]) / V
     smax = math.sin(p[P_GMAX])
     s = min(max(s, -smax), smax)
     gamma_d = math.asin(s)
@@ -123,39 +137,29 @@ def _chain(z, y, r, p, out):
     delta_e = 0.0
     if abs(m_de) > 1e-9:
         delta_e = (pv[ix.INERTIA_YY] * q_dot_des - m0) / m_de
-    out[0] = phi_c
-    out[1] = delta_e
-    out[2] = e_v
-    out[3] = e_h
-    out[4] = gamma_d
-    out[5] = theta_d
-    out[6] = q_d
+    out[OUT_PHI_C_CMD] = phi_c
+    out[OUT_DELTA_E_CMD] = delta_e
+    out[OUT_E_V] = e_v
+    out[OUT_E_H] = e_h
+    out[OUT_GAMMA_D] = gamma_d
+    out[OUT_THETA_D] = theta_d
+    out[OUT_Q_D] = q_d
 
 
-def _deriv_py(t, z, y, r, p):
-    out = np.empty(7)
+def _update_py(t, z, y, r, p, dz, out):
     _chain(z, y, r, p, out)
-    dz = np.empty(8)
-    dz[0] = out[2]
-    dz[1] = out[3]
+    dz[0] = out[OUT_E_V]
+    dz[1] = out[OUT_E_H]
     # second-order command filters x_c'' = -2 zeta w x_c' - w^2 (x_c - x_d)
     for k in range(3):
         w = p[P_WG + 2 * k]
         zeta = p[P_ZG + 2 * k]
         i = 2 + 2 * k
         dz[i] = z[i + 1]
-        dz[i + 1] = -2.0 * zeta * w * z[i + 1] - w * w * (z[i] - out[4 + k])
-    return dz
+        dz[i + 1] = -2.0 * zeta * w * z[i + 1] - w * w * (z[i] - out[OUT_GAMMA_D + k])
 
 
-def _output_py(t, z, y, r, p):
-    out = np.empty(7)
-    _chain(z, y, r, p, out)
-    return out
-
-
-_deriv = controller_function(_deriv_py)
-_output = controller_function(_output_py)
+_update = controller_function(_update_py)
 
 
 def load_slc_design(source: str | Path = "slc") -> dict:
@@ -262,8 +266,7 @@ def slc_controller(
     z0 = np.array([0.0, 0.0, x[1], 0.0, theta0, 0.0, x[4], 0.0])
     return Controller(
         name=name,
-        deriv=_deriv,
-        output=_output,
+        update=_update,
         params=p,
         z0=z0,
         state_names=STATE_NAMES,
@@ -286,3 +289,20 @@ def slc_controller(
             "bandwidths_rad_s": loop_bandwidths(design),
         },
     )
+
+
+def create(trim_point: TrimPoint, *, design: str | Path | None = None) -> Controller:
+    """Registry factory (``"slc"``): :func:`slc_controller` at ``trim_point``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Design trim.
+    design : str or Path, optional
+        Design file (default ``"slc"``).
+
+    Returns
+    -------
+    Controller
+    """
+    return slc_controller(trim_point, "slc" if design is None else design)

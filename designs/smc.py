@@ -3,7 +3,7 @@
 :func:`smc_controller` turns a design file (:mod:`fahvctl.designs.smc_design`) and a trim into
 a :class:`~fahvctl.sim.controllers.Controller`; the law itself is :mod:`fahvctl.designs.smc_law`.
 The engine and the python-control wrapper (:func:`fahvctl.sim.controllers.controller_system`) run
-the same two compiled functions. Two ablations come from the same law by flags:
+the same compiled update function, once per sample. Two ablations come from the same law by flags:
 
 - ``adapt=False`` freezes theta_hat and v_hat at their initial values;
 - ``robust=False`` drops the discontinuous ``(sigma_hat + v_hat) s/||s||`` term.
@@ -27,29 +27,24 @@ from fahvctl.model.parameters import VehicleParameters
 from fahvctl.model.trim import TrimPoint
 from fahvctl.sim.controllers import Controller, controller_function
 
-__all__ = ["DEFAULT_DET_FLOOR", "smc_controller", "law_parameters"]
+__all__ = [
+    "DEFAULT_DET_FLOOR",
+    "smc_controller",
+    "law_parameters",
+    "create",
+    "create_trim_calibrated",
+]
 
 DEFAULT_DET_FLOOR = 1e3
 """|det B| [ft^2/s^7/rad] below which the law refuses to invert B (about 1/500 of its value
 near the Mach 8 / 85 kft trim, ~5e5 to 1e6; see ``fahvctl.model.iolin.input_matrix_map``)."""
 
 
-def _deriv_py(t, z, y, r, p):
-    dz = np.empty(4)
-    out = np.empty(2 + len(law.DIAGNOSTIC_NAMES))
+def _update_py(t, z, y, r, p, dz, out):
     law.smc_evaluate(z, y, r, p, dz, out)
-    return dz
 
 
-def _output_py(t, z, y, r, p):
-    dz = np.empty(4)
-    out = np.empty(2 + len(law.DIAGNOSTIC_NAMES))
-    law.smc_evaluate(z, y, r, p, dz, out)
-    return out
-
-
-smc_deriv = controller_function(_deriv_py, depends_on=(law,))
-smc_output = controller_function(_output_py, depends_on=(law,))
+smc_update = controller_function(_update_py)
 
 
 def law_parameters(
@@ -196,11 +191,78 @@ def smc_controller(
     }
     return Controller(
         name=name,
-        deriv=smc_deriv,
-        output=smc_output,
+        update=smc_update,
         params=params,
         z0=np.array([0.0, 0.0, design.theta_hat0, design.v_hat0]),
         state_names=law.STATE_NAMES,
         diagnostic_names=law.DIAGNOSTIC_NAMES,
         provenance=MappingProxyType(provenance),
+    )
+
+
+def create(
+    trim_point: TrimPoint,
+    *,
+    design: Design | str | None = None,
+    chain_offset: str = "none",
+    s_regularization: float | None = None,
+    adapt: bool = True,
+    robust: bool = True,
+    det_floor: float = DEFAULT_DET_FLOOR,
+    name: str | None = None,
+) -> Controller:
+    """Registry factory (``"afts-smc"``): :func:`smc_controller` at ``trim_point``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Initial trim.
+    design : Design or str, optional
+        Design file (default ``"wang2013"``).
+    chain_offset, s_regularization, adapt, robust, det_floor, name
+        See :func:`smc_controller`.
+
+    Returns
+    -------
+    Controller
+    """
+    return smc_controller(
+        "wang2013" if design is None else design,
+        trim_point,
+        s_regularization=s_regularization,
+        adapt=adapt,
+        robust=robust,
+        det_floor=det_floor,
+        chain_offset=chain_offset,
+        name=name,
+    )
+
+
+def create_trim_calibrated(
+    trim_point: TrimPoint,
+    *,
+    design: Design | str | None = None,
+    s_regularization: float | None = None,
+) -> Controller:
+    """Registry factory (``"afts-smc-trim"``): the SMC with ``chain_offset="trim"``.
+
+    Parameters
+    ----------
+    trim_point : TrimPoint
+        Initial trim.
+    design : Design or str, optional
+        Design file (default ``"wang2013"``).
+    s_regularization : float, optional
+        See :func:`smc_controller`.
+
+    Returns
+    -------
+    Controller
+    """
+    return create(
+        trim_point,
+        design=design,
+        chain_offset="trim",
+        s_regularization=s_regularization,
+        name="afts-smc-trim",
     )

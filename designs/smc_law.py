@@ -38,6 +38,36 @@ import numpy as np
 from numba import njit
 
 from fahvctl.model._iolin_generated import io_chain_into
+from fahvctl.model.signals import (
+    C_B11,
+    C_B12,
+    C_B21,
+    C_B22,
+    C_F_H,
+    C_F_V,
+    C_H_DDDOT,
+    C_H_DDOT,
+    C_H_DOT,
+    C_V_DDOT,
+    C_V_DOT,
+    N_CHAIN,
+    X_H,
+    X_V,
+)
+from fahvctl.sim.signals import (
+    N_COMMANDS,
+    OUT_DELTA_E_CMD,
+    OUT_PHI_C_CMD,
+    R_H_D,
+    R_H_D_DDDDOT,
+    R_H_D_DDDOT,
+    R_H_D_DDOT,
+    R_H_D_DOT,
+    R_V_D,
+    R_V_D_DDDOT,
+    R_V_D_DDOT,
+    R_V_D_DOT,
+)
 
 __all__ = [
     "STATE_NAMES",
@@ -51,6 +81,9 @@ __all__ = [
 STATE_NAMES = ("z_V", "z_h", "theta_hat", "v_hat")
 """Controller states: the two surface integrals, the effectiveness and uncertainty gains."""
 
+Z_V, Z_H, Z_THETA_HAT, Z_V_HAT = 0, 1, 2, 3
+"""Indices of :data:`STATE_NAMES`."""
+
 DIAGNOSTIC_NAMES = (
     "s_V",
     "s_h",
@@ -63,6 +96,17 @@ DIAGNOSTIC_NAMES = (
 )
 """Diagnostic outputs after ``(Phi_c_cmd, delta_e_cmd)``. theta_hat and v_hat are controller
 states, recorded by name with them."""
+
+OUT_S_V = N_COMMANDS
+OUT_S_H = N_COMMANDS + 1
+OUT_SIGMA_HAT = N_COMMANDS + 2
+OUT_PSI = N_COMMANDS + 3
+OUT_DET_B = N_COMMANDS + 4
+OUT_U_1 = N_COMMANDS + 5
+OUT_U_2 = N_COMMANDS + 6
+OUT_B_SINGULAR = N_COMMANDS + 7
+N_OUTPUTS = N_COMMANDS + 8
+"""Indices of the law's outputs: the commands, then :data:`DIAGNOSTIC_NAMES` in order."""
 
 # Parameter layout (indices into the law's parameter vector).
 P_L1V, P_L2V, P_L3V = 0, 1, 2
@@ -113,58 +157,58 @@ def smc_evaluate(z, y, r, p, dz, out):
     out : ndarray, shape (10,)
         Destination for ``(Phi_c, delta_e)`` and :data:`DIAGNOSTIC_NAMES`.
     """
-    chain = np.empty(11)
-    if y[0] > 1.0:
+    chain = np.empty(N_CHAIN)
+    if y[X_V] > 1.0:
         io_chain_into(y, p[P_VEHICLE:], chain)
     else:
         # Not a flight state (python-control evaluates outputs at all-zero inputs while it
         # resolves an interconnection): keep every output finite; B = 0 holds the trim.
         chain[:] = 0.0
     # Tracking errors and their derivatives from the model's derivative chain.
-    eV0 = y[0] - r[0]
-    eV1 = chain[0] - p[P_OFFSET] - r[1]
-    eV2 = chain[1] - p[P_OFFSET + 1] - r[2]
-    eh0 = y[2] - r[4]
-    eh1 = chain[2] - p[P_OFFSET + 2] - r[5]
-    eh2 = chain[3] - p[P_OFFSET + 3] - r[6]
-    eh3 = chain[4] - p[P_OFFSET + 4] - r[7]
+    eV0 = y[X_V] - r[R_V_D]
+    eV1 = chain[C_V_DOT] - p[P_OFFSET] - r[R_V_D_DOT]
+    eV2 = chain[C_V_DDOT] - p[P_OFFSET + 1] - r[R_V_D_DDOT]
+    eh0 = y[X_H] - r[R_H_D]
+    eh1 = chain[C_H_DOT] - p[P_OFFSET + 2] - r[R_H_D_DOT]
+    eh2 = chain[C_H_DDOT] - p[P_OFFSET + 3] - r[R_H_D_DDOT]
+    eh3 = chain[C_H_DDDOT] - p[P_OFFSET + 4] - r[R_H_D_DDDOT]
     GV = p[P_L1V] * sig(eV0, p[P_A1V]) + p[P_L2V] * sig(eV1, p[P_A2V])
     GV += p[P_L3V] * sig(eV2, p[P_A3V])
     Gh = p[P_L1H] * sig(eh0, p[P_A1H]) + p[P_L2H] * sig(eh1, p[P_A2H])
     Gh += p[P_L3H] * sig(eh2, p[P_A3H]) + p[P_L4H] * sig(eh3, p[P_A4H])
-    sV = eV2 + z[0]
-    sh = eh3 + z[1]
-    F1 = chain[5] - r[3]
-    F2 = chain[6] - r[8]
+    sV = eV2 + z[Z_V]
+    sh = eh3 + z[Z_H]
+    F1 = chain[C_F_V] - r[R_V_D_DDDOT]
+    F2 = chain[C_F_H] - r[R_H_D_DDDDOT]
     k1 = p[P_KV] * sig(sV, p[P_TAU])
     k2 = p[P_KH] * sig(sh, p[P_TAU])
-    theta = z[2]
-    vhat = z[3]
+    theta = z[Z_THETA_HAT]
+    vhat = z[Z_V_HAT]
     snorm = sqrt(sV * sV + sh * sh)
     psi = sqrt(F1 * F1 + F2 * F2) + sqrt(GV * GV + Gh * Gh) + sqrt(k1 * k1 + k2 * k2) + vhat
     sigma = (theta - 1.0) * psi
     gain = (sigma + vhat) * p[P_ROBUST] / (snorm + p[P_EPSILON])
     U1 = -F1 - GV - k1 - gain * sV
     U2 = -F2 - Gh - k2 - gain * sh
-    b11, b12, b21, b22 = chain[7], chain[8], chain[9], chain[10]
+    b11, b12, b21, b22 = chain[C_B11], chain[C_B12], chain[C_B21], chain[C_B22]
     det = b11 * b22 - b12 * b21
     singular = not (abs(det) >= p[P_DET_FLOOR])  # also catches NaN
     if singular:
-        out[0] = p[P_PHI_TRIM]
-        out[1] = p[P_DE_TRIM]
+        out[OUT_PHI_C_CMD] = p[P_PHI_TRIM]
+        out[OUT_DELTA_E_CMD] = p[P_DE_TRIM]
     else:
-        out[0] = (b22 * U1 - b12 * U2) / det
-        out[1] = (-b21 * U1 + b11 * U2) / det
-    dz[0] = GV
-    dz[1] = Gh
+        out[OUT_PHI_C_CMD] = (b22 * U1 - b12 * U2) / det
+        out[OUT_DELTA_E_CMD] = (-b21 * U1 + b11 * U2) / det
+    dz[Z_V] = GV
+    dz[Z_H] = Gh
     adapt = p[P_ADAPT]
-    dz[2] = adapt * p[P_P0] * (-p[P_EPS0] * theta + psi * snorm)
-    dz[3] = adapt * p[P_P1] * (-p[P_EPS1] * vhat + snorm)
-    out[2] = sV
-    out[3] = sh
-    out[4] = sigma
-    out[5] = psi
-    out[6] = det
-    out[7] = U1
-    out[8] = U2
-    out[9] = 1.0 if singular else 0.0
+    dz[Z_THETA_HAT] = adapt * p[P_P0] * (-p[P_EPS0] * theta + psi * snorm)
+    dz[Z_V_HAT] = adapt * p[P_P1] * (-p[P_EPS1] * vhat + snorm)
+    out[OUT_S_V] = sV
+    out[OUT_S_H] = sh
+    out[OUT_SIGMA_HAT] = sigma
+    out[OUT_PSI] = psi
+    out[OUT_DET_B] = det
+    out[OUT_U_1] = U1
+    out[OUT_U_2] = U2
+    out[OUT_B_SINGULAR] = 1.0 if singular else 0.0

@@ -47,9 +47,9 @@ def test_lqr_back_calculation_drives_command_to_limit(tp):
     r = np.zeros(9)
     r[0], r[4] = tp.velocity, tp.altitude
     z = np.zeros(2)
-    u = ctrl.output(0.0, z, y, r, p)[:2]
+    dz, out = ctrl.evaluate(0.0, z, y, r)
+    u = out[:2]
     assert u[0] < p[law.P_UMIN]  # the case saturates (precondition)
-    dz = ctrl.deriv(0.0, z, y, r, p)
     e = np.array([y[0] - r[0], y[2] - r[4]])
     K = np.array(p[law.P_K : law.P_K + 30]).reshape(2, 15)
     u_sat = np.clip(u, p[law.P_UMIN : law.P_UMIN + 2], p[law.P_UMAX : law.P_UMAX + 2])

@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from fahvctl import trim
-from fahvctl.designs.lqr_integral import design
+from fahvctl import designs, trim
 from fahvctl.model import physics
 from fahvctl.sim.actuators import (
     Actuator,
@@ -40,30 +39,22 @@ I_ALPHA = physics.STATE_NAMES.index("alpha")
 # --- probe controllers (open loop): p = [Phi_c_0, delta_e_0, amplitude, omega, bad] -------
 
 
-def _probe_deriv_py(t, z, y, r, p):
-    return np.zeros(0)
-
-
-def _probe_output_py(t, z, y, r, p):
-    out = np.empty(3)
+def _probe_update_py(t, z, y, r, p, dz, out):
     out[0] = p[0] + p[2] * math.sin(p[3] * t)
     out[1] = p[1]
     out[2] = math.sin(p[3] * t)
     if p[4] != 0.0 and t >= p[4]:
         out[1] = np.nan
-    return out
 
 
-_probe_deriv = controller_function(_probe_deriv_py)
-_probe_output = controller_function(_probe_output_py)
+_probe_update = controller_function(_probe_update_py)
 
 
 def probe(tp, amplitude=0.0, omega=1.0, nan_after=0.0):
     """Hold the trim inputs, plus a sinusoid on Phi_c; output NaN from ``nan_after`` on."""
     return Controller(
         name="probe",
-        deriv=_probe_deriv,
-        output=_probe_output,
+        update=_probe_update,
         params=[tp.inputs[0], tp.inputs[1], amplitude, omega, nan_after],
         z0=[],
         state_names=(),
@@ -78,7 +69,7 @@ def tp():
 
 @pytest.fixture(scope="module")
 def lqr(tp):
-    return design(tp, schedule_dynamic_pressure=True)
+    return designs.create("lqr", tp, schedule_dynamic_pressure=True)
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import sys
 from fahvctl.model.parameters import VehicleParameters, load_parameters
 
 __all__ = [
+    "add_controller_argument",
     "add_condition_arguments",
     "add_model_argument",
     "model_from_args",
@@ -24,6 +25,25 @@ def add_model_argument(parser, default: str = "flexible") -> None:
         default=default,
         metavar="NAME|PATH",
         help=f"parameter set: a built-in name or a TOML path (default: {default})",
+    )
+
+
+def add_controller_argument(parser, default: str = "lqr") -> None:
+    """Add ``--controller NAME|module:function`` and ``--design PATH``."""
+    from fahvctl.designs.registry import names
+
+    parser.add_argument(
+        "--controller",
+        default=default,
+        metavar="NAME|module:function",
+        help=f"controller: a registered design ({', '.join(names())}) or a "
+        f"'package.module:function' factory (default: {default}; list: fahvctl designs)",
+    )
+    parser.add_argument(
+        "--design",
+        default=None,
+        metavar="NAME|PATH",
+        help="the controller's design file (default: the design's own)",
     )
 
 

@@ -1,17 +1,23 @@
-"""``fahvctl simulate``: a prefiltered V/h maneuver with the LQR-with-integral test design."""
+"""``fahvctl simulate``: one prefiltered V/h maneuver with any registered controller."""
 
 from __future__ import annotations
 
 import math
 import sys
 
-from fahvctl.commands.common import add_model_argument, finite_float, model_from_args, print_json
+from fahvctl.commands.common import (
+    add_controller_argument,
+    add_model_argument,
+    finite_float,
+    model_from_args,
+    print_json,
+)
 
 
 def register(sub) -> None:
     """Add the ``simulate`` subcommand."""
     p = sub.add_parser(
-        "simulate", help="sampled-data closed-loop run (LQR-with-integral test controller)"
+        "simulate", help="sampled-data closed-loop run of one controller (default: the LQR)"
     )
     p.add_argument("--velocity", type=finite_float, default=7846.4, help="trim airspeed [ft/s]")
     p.add_argument("--altitude", type=finite_float, default=85000.0, help="trim altitude [ft]")
@@ -30,8 +36,11 @@ def register(sub) -> None:
     )
     p.add_argument("--fault-time", type=finite_float, default=100.0, help="fault onset [s]")
     p.add_argument(
-        "--schedule-qbar", action="store_true", help="schedule the elevator gain on qbar"
+        "--schedule-qbar",
+        action="store_true",
+        help="LQR option: schedule the elevator gain on dynamic pressure",
     )
+    add_controller_argument(p)
     add_model_argument(p)
     p.add_argument("--save", metavar="PATH", help="write the result as .npz")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -39,7 +48,11 @@ def register(sub) -> None:
 
 
 def summary(result) -> dict:
-    """JSON-ready summary of a run: status, final and peak tracking errors, saturation."""
+    """JSON-ready summary of a run: status, final and peak tracking errors, saturation.
+
+    Peaks come from :attr:`~fahvctl.sim.results.SimulationResult.extremes`, which the engine
+    computes at every sample, so they do not depend on ``--record-every``; errors are against
+    the prefiltered reference the controller tracks."""
     out = {
         "success": result.success,
         "status": result.status,
@@ -48,19 +61,20 @@ def summary(result) -> dict:
         "saturated_time": dict(result.saturated_time),
         "wall_time_s": result.provenance.get("wall_time_s"),
     }
-    for name in ("e_V", "e_h"):
-        if name in result and result.time.size:
-            out[f"max_abs_{name}"] = float(abs(result[name]).max())
-            out[f"final_{name}"] = float(result[name][-1])
+    ext = result.extremes
     if result.time.size:
-        out["max_alpha_deg"] = math.degrees(float(result["alpha"].max()))
-        out["min_alpha_deg"] = math.degrees(float(result["alpha"].min()))
+        out["max_abs_e_V"] = ext["max_abs_e_V"]
+        out["max_abs_e_h"] = ext["max_abs_e_h"]
+        out["final_e_V"] = float(result["V"][-1] - result["V_d"][-1])
+        out["final_e_h"] = float(result["h"][-1] - result["h_d"][-1])
+        out["max_alpha_deg"] = math.degrees(ext["alpha_max"])
+        out["min_alpha_deg"] = math.degrees(ext["alpha_min"])
     return out
 
 
 def run(args) -> int:
     """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
-    from fahvctl.designs.lqr_integral import design
+    from fahvctl.designs.registry import create
     from fahvctl.errors import InputError
     from fahvctl.model.trim import trim
     from fahvctl.sim.actuators import healthy_actuator, loss_of_effectiveness
@@ -74,7 +88,8 @@ def run(args) -> int:
     if not tp.success:
         print(f"fahvctl simulate: {tp.message}", file=sys.stderr)
         return 1
-    ctrl = design(tp, schedule_dynamic_pressure=args.schedule_qbar)
+    options = {"schedule_dynamic_pressure": True} if args.schedule_qbar else {}
+    ctrl = create(args.controller, tp, design=args.design, **options)
     ref = prefilter_reference(
         tp.velocity, tp.altitude, delta_velocity=args.dv, delta_altitude=args.dh
     )

@@ -58,8 +58,14 @@ __all__ = [
     "actuator_system",
 ]
 
-FAULT_KINDS = ("none", "loss_of_effectiveness", "stuck", "float", "bias", "ramp")
-"""Fault kinds, in the order of their integer codes in the compiled table."""
+from fahvctl.sim.signals import (  # noqa: E402 - kept beside the table layout it codes
+    FAULT_BIAS,
+    FAULT_FLOAT,
+    FAULT_KINDS,
+    FAULT_LOSS_OF_EFFECTIVENESS,
+    FAULT_NONE,
+    FAULT_STUCK,
+)
 
 FAULT_LOCATIONS = ("actuator", "virtual_input")
 
@@ -324,20 +330,20 @@ def actuate(table, memory, u_cmd, t, sample_time, out, stats):
         memory[i, MEM_STARTED] = 1.0
         kind = int(table[i, COL_KIND])
         t_fault = table[i, COL_T_FAULT]
-        if kind == 0 or t < t_fault or table[i, COL_VIRTUAL] != 0.0:
+        if kind == FAULT_NONE or t < t_fault or table[i, COL_VIRTUAL] != 0.0:
             out[i] = u
-        elif kind == 1:
+        elif kind == FAULT_LOSS_OF_EFFECTIVENESS:
             out[i] = table[i, COL_LEVEL] * u
-        elif kind == 2:
+        elif kind == FAULT_STUCK:
             if memory[i, MEM_STUCK_SET] == 0.0:
                 memory[i, MEM_STUCK_VALUE] = u
                 memory[i, MEM_STUCK_SET] = 1.0
             out[i] = memory[i, MEM_STUCK_VALUE]
-        elif kind == 3:
+        elif kind == FAULT_FLOAT:
             out[i] = 0.0
-        elif kind == 4:
+        elif kind == FAULT_BIAS:
             out[i] = u + table[i, COL_BIAS]
-        else:
+        else:  # FAULT_RAMP
             frac = (t - t_fault) / table[i, COL_DURATION]
             if frac > 1.0:
                 frac = 1.0
@@ -358,9 +364,9 @@ def virtual_effectiveness(table, t, out):
         any_virtual = True
         kind = int(table[i, COL_KIND])
         t_fault = table[i, COL_T_FAULT]
-        if kind == 0 or t < t_fault:
+        if kind == FAULT_NONE or t < t_fault:
             continue
-        if kind == 1:
+        if kind == FAULT_LOSS_OF_EFFECTIVENESS:
             out[i] = table[i, COL_LEVEL]
         else:
             frac = (t - t_fault) / table[i, COL_DURATION]

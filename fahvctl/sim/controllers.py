@@ -1,138 +1,173 @@
-"""The controller contract shared by the fast engine and the python-control path.
+"""The controller contract: one function per sample, buffers owned by the engine.
 
-A controller is two compiled functions with one fixed signature, plus its flat parameter
-vector and its initial state::
+A controller is one *update* function, its flat parameter vector and its initial state::
 
-    deriv(t, z, y, r, p)  -> dz/dt                       (continuous-time state derivative)
-    output(t, z, y, r, p) -> [Phi_c_cmd, delta_e_cmd, diag_0, diag_1, ...]
+    update(t, x, y, r, params, dx, out) -> None
 
-with ``t`` the time [s], ``z`` the controller state, ``y`` the measured plant state (13
-entries, :data:`fahvctl.model.physics.STATE_NAMES` order and units), ``r`` the reference vector
-(:data:`REFERENCE_NAMES`, 9 entries) and ``p`` the controller's parameter vector; every array
-is a contiguous ``float64`` vector. :func:`fahvctl.sim.engine.simulate` evaluates them at each
-sample (the state is advanced by forward Euler, the digital implementation) and
-:func:`controller_system` wraps the very same functions as a continuous
-:class:`control.NonlinearIOSystem`.
+- ``t`` time [s];
+- ``x`` the controller state (read it, do not write it);
+- ``y`` the measured plant state, 13 entries in :data:`fahvctl.model.physics.STATE_NAMES`
+  order and units (index it with :mod:`fahvctl.model.signals`: ``y[X_V]``, ``y[X_H]``);
+- ``r`` the reference, 9 entries of :data:`~fahvctl.sim.signals.REFERENCE_NAMES`
+  (``r[R_V_D]``, ``r[R_H_D]``, ...);
+- ``params`` the controller's parameter vector;
+- ``dx`` (written) the rate of change of ``x`` [state units per s];
+- ``out`` (written) the commands ``Phi_c_cmd`` [-] and ``delta_e_cmd`` [rad]
+  (``out[OUT_PHI_C_CMD]``, ``out[OUT_DELTA_E_CMD]``) followed by one entry per diagnostic.
 
-Writing a controller: define plain python functions with that signature (numba-compatible
-code, no closures over mutable values; read everything from ``p``) in a module file, pass them
-through :func:`controller_function`, and build a :class:`Controller`. The functions are
-compiled once with an explicit signature and numba's on-disk cache, so the engine, whose loop
-takes them as first-class function values of type :data:`CONTROLLER_FUNCTION_TYPE`, never
-recompiles in a new process. Output functions must be *total*: python-control evaluates them
-with all-zero inputs while it resolves an interconnection (python-control-notes.md G2), so
-guard every division by V, dynamic pressure and the like.
+Every array is a contiguous ``float64`` vector; the engine allocates ``dx`` and ``out`` once per
+run, with ``len(x0)`` and ``2 + len(diagnostic_names)`` entries, and calls ``update`` once per
+sample. It then advances the state by forward Euler, ``x[k+1] = x[k] + T dx`` (the digital
+implementation), and holds the commands over the sample.
+
+The names follow python-control where the concepts match: :func:`controller_system` gives the
+same controller as a :func:`control.nlsys` whose ``updfcn`` is ``dx`` and whose ``outfcn`` is
+``out``; a :class:`Controller` has ``params``, ``nstates``, ``state_labels``, ``input_labels``
+and ``output_labels`` as a python-control system does.
+
+Two kinds of update function run in :func:`fahvctl.simulate`:
+
+- a **compiled** one, from :func:`controller_function` (numba, on-disk cache when the
+  function lives in a file, in memory when it is defined in a notebook or a doctest); the
+  engine's compiled loop calls it as a first-class function, so a new controller never
+  recompiles the loop;
+- a **plain Python** one (any callable with that signature), which the engine runs in a
+  Python-level loop around the same compiled plant, actuator and recording steps: slower
+  (some microseconds per sample), for prototyping.
+
+The output must be *total*: python-control evaluates output functions with all-zero inputs
+while it resolves an interconnection, so guard every division by V, dynamic pressure and the
+like (docs/python-control.md).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import inspect
 from collections.abc import Callable, Mapping
-from types import MappingProxyType
+from pathlib import Path
+from types import MappingProxyType, ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit, types
+from numba.core.registry import CPUDispatcher
 
 from fahvctl.jitcache import compile_fresh
 from fahvctl.model import physics
+from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
+from fahvctl.sim.signals import COMMAND_NAMES, N_COMMANDS, REFERENCE_NAMES
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct
 
 __all__ = [
     "REFERENCE_NAMES",
+    "COMMAND_NAMES",
     "CONTROL_OUTPUT_NAMES",
-    "CONTROLLER_SIGNATURE",
-    "CONTROLLER_FUNCTION_TYPE",
+    "UPDATE_SIGNATURE",
+    "UPDATE_FUNCTION_TYPE",
     "Controller",
     "controller_function",
     "controller_system",
 ]
 
-
-REFERENCE_NAMES = (
-    "V_d",
-    "V_d_dot",
-    "V_d_ddot",
-    "V_d_dddot",
-    "h_d",
-    "h_d_dot",
-    "h_d_ddot",
-    "h_d_dddot",
-    "h_d_ddddot",
-)
-"""Reference vector ``r``: desired airspeed [ft/s] and its first three time derivatives
-[ft/s^2, ft/s^3, ft/s^4], desired altitude [ft] and its first four time derivatives."""
-
-CONTROL_OUTPUT_NAMES = ("Phi_c_cmd", "delta_e_cmd")
-"""The first two entries of a controller output: commanded fuel-equivalence ratio [-] and
-commanded elevator [rad], before the actuator and fault block."""
+CONTROL_OUTPUT_NAMES = COMMAND_NAMES
+"""Alias of :data:`fahvctl.sim.signals.COMMAND_NAMES`."""
 
 _VEC = types.float64[::1]
 
-CONTROLLER_SIGNATURE = _VEC(types.float64, _VEC, _VEC, _VEC, _VEC)
-"""numba signature of ``deriv`` and ``output``: ``float64[::1](t, z, y, r, p)``."""
+UPDATE_SIGNATURE = types.void(types.float64, _VEC, _VEC, _VEC, _VEC, _VEC, _VEC)
+"""numba signature of ``update``: ``void(t, x, y, r, params, dx, out)``."""
 
-CONTROLLER_FUNCTION_TYPE = types.FunctionType(CONTROLLER_SIGNATURE)
-"""First-class numba function type the engine loop declares for controller functions."""
+UPDATE_FUNCTION_TYPE = types.FunctionType(UPDATE_SIGNATURE)
+"""First-class numba function type the engine loop declares for update functions."""
+
+
+def _source_file(func) -> str | None:
+    """The file a function was defined in, or None (notebook cell, doctest, REPL)."""
+    try:
+        path = inspect.getsourcefile(func)
+    except TypeError:
+        return None
+    if path is None or not Path(path).is_file():
+        return None
+    return path
+
+
+def _dependency_files(pyfunc: Callable) -> list[str]:
+    """Source files compiled into ``pyfunc``: its own, and those of every compiled function
+    and module it reaches through its globals, transitively (numba's cache tracks only the
+    first)."""
+    seen_funcs: set[int] = set()
+    files: list[str] = []
+
+    def add_file(path):
+        if path and path not in files:
+            files.append(path)
+
+    def visit(func):
+        if id(func) in seen_funcs:
+            return
+        seen_funcs.add(id(func))
+        add_file(_source_file(func))
+        for value in getattr(func, "__globals__", {}).values():
+            if isinstance(value, CPUDispatcher):
+                visit(value.py_func)
+            elif isinstance(value, ModuleType) and value.__name__.startswith("fahvctl"):
+                add_file(getattr(value, "__file__", None))
+
+    visit(pyfunc)
+    from fahvctl.model import _iolin_generated, layout
+    from fahvctl.model import signals as model_signals
+    from fahvctl.sim import signals as sim_signals
+
+    # constants imported by name (y[X_V]) are frozen into the code: their files count too
+    for mod in (physics, layout, _iolin_generated, model_signals, sim_signals):
+        add_file(mod.__file__)
+    return files
 
 
 def controller_function(pyfunc: Callable, depends_on: tuple = ()) -> Callable:
-    """Compile a python function with the controller contract's signature.
+    """Compile an update function with the contract's signature.
 
     Parameters
     ----------
     pyfunc : callable
-        ``pyfunc(t, z, y, r, p) -> ndarray`` written in numba-compatible python, defined at
-        module level in a file (numba caches by file and name).
+        ``pyfunc(t, x, y, r, params, dx, out) -> None`` in numba-compatible Python. Defined in
+        a module file, it is compiled once and kept in numba's on-disk cache; defined in a
+        notebook cell or a doctest (no file), it is compiled in memory for this process.
     depends_on : tuple of modules, optional
-        Modules whose compiled functions ``pyfunc`` calls (a control law in another file).
-        The physics, the parameter layout and the generated input-output linearization are
-        always included. When any of their sources changes, the cached code is recompiled
-        (:mod:`fahvctl.jitcache`); numba alone would keep the stale callee.
+        Extra modules whose sources, when changed, must recompile the cached code. Compiled
+        functions and ``fahvctl`` modules that ``pyfunc`` reaches through its globals are
+        found without this (:mod:`fahvctl.jitcache`).
 
     Returns
     -------
     numba dispatcher
-        Compiled eagerly for :data:`CONTROLLER_SIGNATURE`, with ``cache=True`` and numpy's
-        error model (a division by zero gives inf or nan, which the engine reports, instead of
-        raising inside the loop).
+        Compiled eagerly for :data:`UPDATE_SIGNATURE`, with numpy's error model (a division
+        by zero gives inf or nan, which the engine reports, instead of raising in the loop).
 
     Examples
     --------
     >>> import numpy as np
-    >>> def _zero_state(t, z, y, r, p):
-    ...     return np.zeros(0)
-    >>> f = controller_function(_zero_state)  # doctest: +SKIP
+    >>> def hold_trim(t, x, y, r, params, dx, out):
+    ...     out[0] = params[0]
+    ...     out[1] = params[1]
+    >>> update = controller_function(hold_trim)
+    >>> out = np.empty(2)
+    >>> update(0.0, np.empty(0), np.zeros(13), np.zeros(9), np.array([0.3, 0.1]),
+    ...        np.empty(0), out)
+    >>> out
+    array([0.3, 0.1])
     """
-    import inspect
-
-    from fahvctl.model import _iolin_generated, layout, physics
-
-    files = [inspect.getfile(pyfunc), physics.__file__, layout.__file__]
-    files += [_iolin_generated.__file__] + [m.__file__ for m in depends_on]
+    if _source_file(pyfunc) is None:
+        return njit(UPDATE_SIGNATURE, cache=False, error_model="numpy")(pyfunc)
+    files = _dependency_files(pyfunc) + [m.__file__ for m in depends_on]
     name = f"{pyfunc.__module__}.{pyfunc.__qualname__}"
     return compile_fresh(
-        lambda: njit(CONTROLLER_SIGNATURE, cache=True, error_model="numpy")(pyfunc), name, files
+        lambda: njit(UPDATE_SIGNATURE, cache=True, error_model="numpy")(pyfunc), name, files
     )
-
-
-def _plain(value):
-    """Mappings (incl. read-only proxies) as plain dicts, recursively, for pickling."""
-    if isinstance(value, Mapping):
-        return {k: _plain(v) for k, v in value.items()}
-    return value
-
-
-def _rebuild(cls, fields):
-    return cls(**fields)
-
-
-def _reduce_frozen(obj):
-    """Pickle support for frozen dataclasses holding read-only mappings."""
-    fields = {f.name: _plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
-    return (_rebuild, (type(obj), fields))
 
 
 def _readonly(values, name: str) -> np.ndarray:
@@ -143,9 +178,10 @@ def _readonly(values, name: str) -> np.ndarray:
     return arr
 
 
-def _is_compiled(func) -> bool:
+def is_compiled(func) -> bool:
+    """True when ``func`` is a numba dispatcher compiled for :data:`UPDATE_SIGNATURE`."""
     sigs = getattr(func, "signatures", None)
-    return sigs is not None and any(tuple(s) == tuple(CONTROLLER_SIGNATURE.args) for s in sigs)
+    return sigs is not None and any(tuple(s) == tuple(UPDATE_SIGNATURE.args) for s in sigs)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -156,12 +192,11 @@ class Controller:
     ----------
     name : str
         Short name (used in provenance and as the python-control system name).
-    deriv : numba dispatcher
-        ``deriv(t, z, y, r, p) -> dz/dt`` [controller state units per s].
-    output : numba dispatcher
-        ``output(t, z, y, r, p) -> [Phi_c_cmd, delta_e_cmd, diagnostics...]``.
+    update : callable
+        ``update(t, x, y, r, params, dx, out)``: compiled (:func:`controller_function`) or
+        plain Python.
     params : ndarray
-        Flat read-only parameter vector ``p``.
+        Flat read-only parameter vector.
     z0 : ndarray
         Initial controller state (read-only); its length is the number of states.
     state_names : tuple of str
@@ -173,8 +208,7 @@ class Controller:
     """
 
     name: str
-    deriv: Callable
-    output: Callable
+    update: Callable
     params: np.ndarray
     z0: np.ndarray
     state_names: tuple[str, ...]
@@ -191,13 +225,14 @@ class Controller:
             raise ValueError(
                 f"{self.name}: {len(self.state_names)} state names for {self.z0.size} states"
             )
-        for label in ("deriv", "output"):
-            if not _is_compiled(getattr(self, label)):
-                raise TypeError(
-                    f"{self.name}: {label} must be compiled with controller_function() "
-                    "(the contract signature float64[::1](t, z, y, r, p))"
-                )
-        names = self.state_names + CONTROL_OUTPUT_NAMES + self.diagnostic_names
+        if not callable(self.update):
+            raise TypeError(f"{self.name}: update must be callable")
+        if getattr(self.update, "signatures", None) is not None and not self.compiled:
+            raise TypeError(
+                f"{self.name}: a numba update function must be compiled with "
+                "controller_function() (signature void(t, x, y, r, params, dx, out))"
+            )
+        names = self.state_names + COMMAND_NAMES + self.diagnostic_names
         if len(set(names)) != len(names):
             raise ValueError(f"{self.name}: state and output names must be unique")
 
@@ -205,17 +240,34 @@ class Controller:
         return _reduce_frozen(self)
 
     @property
+    def compiled(self) -> bool:
+        """True when :attr:`update` runs in the engine's compiled loop."""
+        return is_compiled(self.update)
+
+    @property
     def nstates(self) -> int:
         """Number of controller states."""
         return int(self.z0.size)
 
     @property
+    def noutputs(self) -> int:
+        """Number of outputs: the two commands and the diagnostics."""
+        return N_COMMANDS + len(self.diagnostic_names)
+
+    @property
     def output_names(self) -> tuple[str, ...]:
         """``("Phi_c_cmd", "delta_e_cmd")`` followed by :attr:`diagnostic_names`."""
-        return CONTROL_OUTPUT_NAMES + self.diagnostic_names
+        return COMMAND_NAMES + self.diagnostic_names
+
+    state_labels = property(lambda self: list(self.state_names), doc="As python-control.")
+    output_labels = property(lambda self: list(self.output_names), doc="As python-control.")
+    input_labels = property(
+        lambda self: list(physics.STATE_NAMES) + list(REFERENCE_NAMES),
+        doc="As python-control: the 13 measured plant states, then the 9 references.",
+    )
 
     def evaluate(self, t: float, z, y, r) -> tuple[np.ndarray, np.ndarray]:
-        """Evaluate ``(deriv, output)`` once from python (for checks and notebooks).
+        """Evaluate the update once from Python (for checks and notebooks).
 
         Parameters
         ----------
@@ -229,14 +281,18 @@ class Controller:
         tuple of ndarray
             ``(dz/dt, output)``.
         """
-        args = (
+        dz = np.zeros(self.nstates)
+        out = np.zeros(self.noutputs)
+        self.update(
             float(t),
             np.array(z, dtype=float).reshape(-1),
             np.array(y, dtype=float).reshape(-1),
             np.array(r, dtype=float).reshape(-1),
             np.array(self.params),
+            dz,
+            out,
         )
-        return self.deriv(*args), self.output(*args)
+        return dz, out
 
 
 def controller_system(controller: Controller, *, name: str | None = None) -> ct.NonlinearIOSystem:
@@ -245,7 +301,8 @@ def controller_system(controller: Controller, *, name: str | None = None) -> ct.
     Parameters
     ----------
     controller : Controller
-        The controller; its compiled ``deriv`` and ``output`` are called unchanged.
+        The controller; its ``update`` is called unchanged (once for ``updfcn``, once for
+        ``outfcn``).
     name : str, optional
         System name (default: the controller's name).
 
@@ -258,11 +315,8 @@ def controller_system(controller: Controller, *, name: str | None = None) -> ct.
     """
     import control as ct
 
-    p = np.array(controller.params)
     ny = physics.N_STATES
     nr = len(REFERENCE_NAMES)
-    deriv = controller.deriv
-    output = controller.output
 
     def split(x, u):
         x = np.array(x, dtype=float).reshape(-1)
@@ -271,17 +325,17 @@ def controller_system(controller: Controller, *, name: str | None = None) -> ct.
 
     def updfcn(t, x, u, _params):
         z, y, r = split(x, u)
-        return deriv(float(t), z, y, r, p)
+        return controller.evaluate(t, z, y, r)[0]
 
     def outfcn(t, x, u, _params):
         z, y, r = split(x, u)
-        return output(float(t), z, y, r, p)
+        return controller.evaluate(t, z, y, r)[1]
 
     return ct.nlsys(
         updfcn if controller.nstates else None,
         outfcn,
-        states=list(controller.state_names) if controller.nstates else None,
-        inputs=list(physics.STATE_NAMES) + list(REFERENCE_NAMES),
-        outputs=list(controller.output_names),
+        states=controller.state_labels if controller.nstates else None,
+        inputs=controller.input_labels,
+        outputs=controller.output_labels,
         name=name or controller.name,
     )

@@ -42,8 +42,11 @@ from numba import njit, types
 
 from fahvctl.jitcache import compile_fresh
 from fahvctl.model import _iolin_generated, layout, physics
+from fahvctl.model import signals as model_signals
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
+from fahvctl.sim import signals as sim_signals
 from fahvctl.sim.actuators import (
     N_MEMORY,
     N_STATS,
@@ -52,29 +55,245 @@ from fahvctl.sim.actuators import (
     apply_virtual_fault,
     healthy_actuator,
 )
-from fahvctl.sim.controllers import (
-    CONTROL_OUTPUT_NAMES,
-    CONTROLLER_FUNCTION_TYPE,
-    REFERENCE_NAMES,
-    Controller,
-)
+from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
+from fahvctl.sim.signals import (
+    COMMAND_NAMES,
+    N_COMMANDS,
+    OUT_DELTA_E_CMD,
+    OUT_PHI_C_CMD,
+    R_H_D,
+    R_V_D,
+    REFERENCE_NAMES,
+    STATUS_ALPHA_RANGE,
+    STATUS_CONTROLLER_NOT_FINITE,
+    STATUS_H_RANGE,
+    STATUS_OK,
+    STATUS_REFERENCE_NOT_FINITE,
+    STATUS_STATE_NOT_FINITE,
+    STATUS_V_RANGE,
+)
 
 __all__ = ["simulate", "simulate_many", "SimulationResult"]
-
-_I_V = physics.STATE_NAMES.index("V")
-_I_H = physics.STATE_NAMES.index("h")
-_I_ALPHA = physics.STATE_NAMES.index("alpha")
 
 _F8 = types.float64
 _I8 = types.int64
 _VEC = types.float64[::1]
 _MAT = types.float64[:, ::1]
 
+# --- per-run extremes, over every sample (the record may be decimated) ----------------------
+EXT_MAX_ABS_E_V = 0  # max |V - V_d| [ft/s]
+EXT_MAX_ABS_E_H = 1  # max |h - h_d| [ft]
+EXT_ALPHA_MIN = 2  # [rad]
+EXT_ALPHA_MAX = 3  # [rad]
+EXT_MAX_ABS_PHI_CMD = 4  # max |Phi_c_cmd| [-]
+EXT_MAX_ABS_DELTA_E_CMD = 5  # max |delta_e_cmd| [rad]
+N_EXTREMES = 6
+EXTREME_NAMES = (
+    "max_abs_e_V",
+    "max_abs_e_h",
+    "alpha_min",
+    "alpha_max",
+    "max_abs_Phi_c_cmd",
+    "max_abs_delta_e_cmd",
+)
+"""Names of :attr:`SimulationResult.extremes` entries (V - V_d and h - h_d against the
+reference the controller was given), computed at every sample."""
+
+
+_AFTER_UPDATE_SIGNATURE = types.boolean(
+    _I8,  # k
+    _I8,  # n_samples
+    _F8,  # t
+    _F8,  # T
+    _I8,  # substeps
+    _I8,  # record_every
+    _VEC,  # x (advanced in place)
+    _VEC,  # z (advanced in place)
+    _VEC,  # w (advanced in place)
+    _VEC,  # r
+    _VEC,  # dz
+    _VEC,  # out
+    _VEC,  # uapp
+    _MAT,  # actuator memory
+    _MAT,  # work rows, plant-sized
+    _VEC,  # work, reference-sized
+    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    _VEC,  # pp
+    _VEC,  # rp
+    _MAT,  # actuator table
+    _VEC,  # t_rec
+    _MAT,  # x_rec
+    _MAT,  # z_rec
+    _MAT,  # w_rec
+    _MAT,  # r_rec
+    _MAT,  # ucmd_rec
+    _MAT,  # uapp_rec
+    _MAT,  # diag_rec
+    _VEC,  # actuator statistics
+    _VEC,  # extremes
+    types.int64[::1],  # counters [status, n_recorded]
+)
+
+
+@njit(_AFTER_UPDATE_SIGNATURE, cache=True, error_model="numpy")
+def _after_update(
+    k,
+    n_samples,
+    t,
+    T,
+    substeps,
+    record_every,
+    x,
+    z,
+    w,
+    r,
+    dz,
+    out,
+    uapp,
+    memory,
+    work,
+    ws,
+    ref_deriv,
+    pp,
+    rp,
+    act_table,
+    t_rec,
+    x_rec,
+    z_rec,
+    w_rec,
+    r_rec,
+    ucmd_rec,
+    uapp_rec,
+    diag_rec,
+    act_stats,
+    extremes,
+    counters,
+):
+    """Everything of one sample after the controller's update: actuator, checks, record,
+    controller Euler step, plant and reference RK4 substeps.
+
+    ``counters`` holds ``[status, n_recorded]`` and is updated in place. Returns True when
+    the run stops at this sample. Shared by the compiled loop and the Python-level loop, so
+    both run the same arithmetic.
+    """
+    nx = x.size
+    nz = z.size
+    nw = w.size
+    n_out = out.size
+    n_diag = n_out - N_COMMANDS
+    ucmd = work[0]
+    ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
+    ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
+    actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+    apply_virtual_fault(act_table, t, x, pp, uapp)
+    # --- divergence checks on the sample -------------------------------------------------
+    status = STATUS_OK
+    for i in range(nx):
+        if not np.isfinite(x[i]):
+            status = STATUS_STATE_NOT_FINITE
+    if status == STATUS_OK:
+        if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
+            status = STATUS_ALPHA_RANGE
+        elif x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
+            status = STATUS_V_RANGE
+        elif x[X_H] < pp[layout.H_MIN] or x[X_H] > pp[layout.H_MAX]:
+            status = STATUS_H_RANGE
+    if status == STATUS_OK:
+        for i in range(nz):
+            if not np.isfinite(z[i]):
+                status = STATUS_CONTROLLER_NOT_FINITE
+        for i in range(n_out):
+            if not np.isfinite(out[i]):
+                status = STATUS_CONTROLLER_NOT_FINITE
+    if status == STATUS_OK:
+        for i in range(r.size):
+            if not np.isfinite(r[i]):
+                status = STATUS_REFERENCE_NOT_FINITE
+    # --- extremes over every sample ------------------------------------------------------
+    e_v = abs(x[X_V] - r[R_V_D])
+    e_h = abs(x[X_H] - r[R_H_D])
+    if k == 0:
+        extremes[EXT_MAX_ABS_E_V] = e_v
+        extremes[EXT_MAX_ABS_E_H] = e_h
+        extremes[EXT_ALPHA_MIN] = x[X_ALPHA]
+        extremes[EXT_ALPHA_MAX] = x[X_ALPHA]
+        extremes[EXT_MAX_ABS_PHI_CMD] = abs(out[OUT_PHI_C_CMD])
+        extremes[EXT_MAX_ABS_DELTA_E_CMD] = abs(out[OUT_DELTA_E_CMD])
+    else:
+        extremes[EXT_MAX_ABS_E_V] = max(extremes[EXT_MAX_ABS_E_V], e_v)
+        extremes[EXT_MAX_ABS_E_H] = max(extremes[EXT_MAX_ABS_E_H], e_h)
+        extremes[EXT_ALPHA_MIN] = min(extremes[EXT_ALPHA_MIN], x[X_ALPHA])
+        extremes[EXT_ALPHA_MAX] = max(extremes[EXT_ALPHA_MAX], x[X_ALPHA])
+        extremes[EXT_MAX_ABS_PHI_CMD] = max(extremes[EXT_MAX_ABS_PHI_CMD], abs(out[OUT_PHI_C_CMD]))
+        extremes[EXT_MAX_ABS_DELTA_E_CMD] = max(
+            extremes[EXT_MAX_ABS_DELTA_E_CMD], abs(out[OUT_DELTA_E_CMD])
+        )
+    stop = status != STATUS_OK or k == n_samples
+    # --- record --------------------------------------------------------------------------
+    n_rec = int(counters[1])
+    if k % record_every == 0 or stop:
+        t_rec[n_rec] = t
+        for i in range(nx):
+            x_rec[n_rec, i] = x[i]
+        for i in range(nz):
+            z_rec[n_rec, i] = z[i]
+        for i in range(nw):
+            w_rec[n_rec, i] = w[i]
+        for i in range(r.size):
+            r_rec[n_rec, i] = r[i]
+        for i in range(N_COMMANDS):
+            ucmd_rec[n_rec, i] = ucmd[i]
+            uapp_rec[n_rec, i] = uapp[i]
+        for i in range(n_diag):
+            diag_rec[n_rec, i] = out[N_COMMANDS + i]
+        n_rec += 1
+    counters[0] = status
+    counters[1] = n_rec
+    if stop:
+        return True
+    # --- controller update: forward Euler --------------------------------------------------
+    for i in range(nz):
+        z[i] += T * dz[i]
+    # --- plant and reference: RK4 substeps, input held --------------------------------------
+    k1 = work[1]
+    k2 = work[2]
+    k3 = work[3]
+    k4 = work[4]
+    xs = work[5]
+    h = T / substeps
+    for s in range(substeps):
+        ts = t + s * h
+        physics.rhs_into(x, uapp, pp, k1)
+        q1 = ref_deriv(ts, w, rp)
+        for i in range(nx):
+            xs[i] = x[i] + 0.5 * h * k1[i]
+        for i in range(nw):
+            ws[i] = w[i] + 0.5 * h * q1[i]
+        physics.rhs_into(xs, uapp, pp, k2)
+        q2 = ref_deriv(ts + 0.5 * h, ws, rp)
+        for i in range(nx):
+            xs[i] = x[i] + 0.5 * h * k2[i]
+        for i in range(nw):
+            ws[i] = w[i] + 0.5 * h * q2[i]
+        physics.rhs_into(xs, uapp, pp, k3)
+        q3 = ref_deriv(ts + 0.5 * h, ws, rp)
+        for i in range(nx):
+            xs[i] = x[i] + h * k3[i]
+        for i in range(nw):
+            ws[i] = w[i] + h * q3[i]
+        physics.rhs_into(xs, uapp, pp, k4)
+        q4 = ref_deriv(ts + h, ws, rp)
+        for i in range(nx):
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(nw):
+            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
+    return False
+
+
 _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
-    CONTROLLER_FUNCTION_TYPE,  # controller deriv
-    CONTROLLER_FUNCTION_TYPE,  # controller output
+    UPDATE_FUNCTION_TYPE,  # controller update
     REFERENCE_FUNCTION_TYPE,  # reference deriv
     REFERENCE_FUNCTION_TYPE,  # reference output
     _VEC,  # plant parameter vector
@@ -99,12 +318,12 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     _MAT,  # recorded applied inputs
     _MAT,  # recorded diagnostics
     _VEC,  # actuator statistics (out)
+    _VEC,  # extremes over every sample (out)
 )
 
 
 def _loop_py(
-    ctrl_deriv,
-    ctrl_output,
+    ctrl_update,
     ref_deriv,
     ref_output,
     pp,
@@ -129,133 +348,36 @@ def _loop_py(
     uapp_rec,
     diag_rec,
     act_stats,
+    extremes,
 ):
     """Run the closed loop; returns ``(status, n_recorded, k_stop)``."""
-    nx = x0.size
-    nz = z0.size
-    nw = w0.size
     x = x0.copy()
     z = z0.copy()
     w = w0.copy()
-    y = np.empty(nx)
-    ucmd = np.empty(2)
-    uapp = np.empty(2)
-    memory = np.zeros((2, N_MEMORY))
-    # RK4 work arrays (plant and reference integrated together)
-    k1 = np.empty(nx)
-    k2 = np.empty(nx)
-    k3 = np.empty(nx)
-    k4 = np.empty(nx)
-    xs = np.empty(nx)
-    ws = np.empty(nw)
-    h = T / substeps
-    alpha_min = pp[layout.ALPHA_MIN]
-    alpha_max = pp[layout.ALPHA_MAX]
-    v_min = pp[layout.V_MIN]
-    v_max = pp[layout.V_MAX]
-    h_min = pp[layout.H_MIN]
-    h_max = pp[layout.H_MAX]
-    n_out = 2 + n_diag
-    n_rec = 0
-    status = 0
+    y = np.empty(x.size)
+    dz = np.zeros(z.size)
+    out = np.zeros(N_COMMANDS + n_diag)
+    uapp = np.empty(N_COMMANDS)
+    memory = np.zeros((N_COMMANDS, N_MEMORY))
+    work = np.empty((6, x.size))
+    ws = np.empty(w.size)
+    counters = np.zeros(2, dtype=np.int64)
     k = 0
     while True:
         t = t0 + k * T
-        # --- sample: reference, controller, actuator -------------------------------------
-        for i in range(nx):
+        for i in range(x.size):
             y[i] = x[i]
         r = ref_output(t, w, rp)
-        out = ctrl_output(t, z, y, r, cp)
-        if out.size != n_out:
-            status = 7
-        else:
-            ucmd[0] = out[0]
-            ucmd[1] = out[1]
-            actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
-            apply_virtual_fault(act_table, t, x, pp, uapp)
-        # --- divergence checks on the sample ---------------------------------------------
-        if status == 0:
-            for i in range(nx):
-                if not np.isfinite(x[i]):
-                    status = 1
-            if status == 0:
-                if x[_I_ALPHA] < alpha_min or x[_I_ALPHA] > alpha_max:
-                    status = 2
-                elif x[_I_V] < v_min or x[_I_V] > v_max:
-                    status = 3
-                elif x[_I_H] < h_min or x[_I_H] > h_max:
-                    status = 4
-            if status == 0:
-                for i in range(nz):
-                    if not np.isfinite(z[i]):
-                        status = 5
-                for i in range(n_out):
-                    if not np.isfinite(out[i]):
-                        status = 5
-            if status == 0:
-                for i in range(r.size):
-                    if not np.isfinite(r[i]):
-                        status = 6
-        stop = status != 0 or k == n_samples
-        # --- record --------------------------------------------------------------------------
-        if k % record_every == 0 or stop:
-            t_rec[n_rec] = t
-            for i in range(nx):
-                x_rec[n_rec, i] = x[i]
-            for i in range(nz):
-                z_rec[n_rec, i] = z[i]
-            for i in range(nw):
-                w_rec[n_rec, i] = w[i]
-            for i in range(r.size):
-                r_rec[n_rec, i] = r[i]
-            if status == 7:
-                for i in range(2):
-                    ucmd_rec[n_rec, i] = np.nan
-                    uapp_rec[n_rec, i] = np.nan
-                for i in range(n_diag):
-                    diag_rec[n_rec, i] = np.nan
-            else:
-                for i in range(2):
-                    ucmd_rec[n_rec, i] = ucmd[i]
-                    uapp_rec[n_rec, i] = uapp[i]
-                for i in range(n_diag):
-                    diag_rec[n_rec, i] = out[2 + i]
-            n_rec += 1
+        ctrl_update(t, z, y, r, cp, dz, out)
+        stop = _after_update(
+            k, n_samples, t, T, substeps, record_every, x, z, w, r, dz, out, uapp, memory,
+            work, ws, ref_deriv, pp, rp, act_table, t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec,
+            uapp_rec, diag_rec, act_stats, extremes, counters,
+        )  # fmt: skip
         if stop:
             break
-        # --- controller update: forward Euler ----------------------------------------------
-        dz = ctrl_deriv(t, z, y, r, cp)
-        for i in range(nz):
-            z[i] += T * dz[i]
-        # --- plant and reference: RK4 substeps, input held --------------------------------
-        for s in range(substeps):
-            ts = t + s * h
-            physics.rhs_into(x, uapp, pp, k1)
-            q1 = ref_deriv(ts, w, rp)
-            for i in range(nx):
-                xs[i] = x[i] + 0.5 * h * k1[i]
-            for i in range(nw):
-                ws[i] = w[i] + 0.5 * h * q1[i]
-            physics.rhs_into(xs, uapp, pp, k2)
-            q2 = ref_deriv(ts + 0.5 * h, ws, rp)
-            for i in range(nx):
-                xs[i] = x[i] + 0.5 * h * k2[i]
-            for i in range(nw):
-                ws[i] = w[i] + 0.5 * h * q2[i]
-            physics.rhs_into(xs, uapp, pp, k3)
-            q3 = ref_deriv(ts + 0.5 * h, ws, rp)
-            for i in range(nx):
-                xs[i] = x[i] + h * k3[i]
-            for i in range(nw):
-                ws[i] = w[i] + h * q3[i]
-            physics.rhs_into(xs, uapp, pp, k4)
-            q4 = ref_deriv(ts + h, ws, rp)
-            for i in range(nx):
-                x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-            for i in range(nw):
-                w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
         k += 1
-    return status, n_rec, k
+    return counters[0], counters[1], k
 
 
 def _compile_loop():
@@ -264,16 +386,19 @@ def _compile_loop():
 
 # --- cache freshness ----------------------------------------------------------------------
 # numba invalidates a cached function when *its own* source file changes, not when a callee
-# compiled into it (physics.rhs_into, actuators.actuate, the layout constants) changes. The
-# loop's cache would then silently keep the old physics. A digest of those sources, stored
-# beside the cache, detects that case and recompiles once. (Controllers and references are
-# not compiled into the loop: they are called through function pointers.)
+# compiled into it (physics.rhs_into, actuators.actuate, the layout and signal constants)
+# changes. The loop's cache would then silently keep the old physics. A digest of those
+# sources, stored beside the cache, detects that case and recompiles once. (Controllers and
+# references are not compiled into the loop: they are called through function pointers.)
 
 _CACHE_DEPENDENCIES = (
+    __file__,
     physics.__file__,
     layout.__file__,
     _actuators_module.__file__,
     _iolin_generated.__file__,
+    model_signals.__file__,
+    sim_signals.__file__,
 )
 
 
@@ -352,20 +477,20 @@ def _as_vector(values, size: int, label: str) -> np.ndarray:
 
 
 def _stop_message(status: int, t: float, x: np.ndarray, p: VehicleParameters) -> str:
-    if status == 0:
+    if status == STATUS_OK:
         return f"completed at t = {t:.6g} s"
     reason = STATUS_MESSAGES[status]
     detail = ""
-    if status == 2:
+    if status == STATUS_ALPHA_RANGE:
         detail = (
-            f": alpha = {math.degrees(x[_I_ALPHA]):.3f} deg, allowed "
+            f": alpha = {math.degrees(x[X_ALPHA]):.3f} deg, allowed "
             f"[{math.degrees(p['alpha_min']):.3f}, {math.degrees(p['alpha_max']):.3f}] deg"
         )
-    elif status == 3:
-        detail = f": V = {x[_I_V]:.6g} ft/s, allowed [{p['V_min']:.6g}, {p['V_max']:.6g}] ft/s"
-    elif status == 4:
-        detail = f": h = {x[_I_H]:.6g} ft, allowed [{p['h_min']:.6g}, {p['h_max']:.6g}] ft"
-    elif status == 1:
+    elif status == STATUS_V_RANGE:
+        detail = f": V = {x[X_V]:.6g} ft/s, allowed [{p['V_min']:.6g}, {p['V_max']:.6g}] ft/s"
+    elif status == STATUS_H_RANGE:
+        detail = f": h = {x[X_H]:.6g} ft, allowed [{p['h_min']:.6g}, {p['h_max']:.6g}] ft"
+    elif status == STATUS_STATE_NOT_FINITE:
         bad = [n for n, v in zip(physics.STATE_NAMES, x, strict=True) if not math.isfinite(v)]
         detail = ": " + ", ".join(bad)
     return f"diverged at t = {t:.6g} s: {reason}{detail}"
@@ -423,11 +548,10 @@ def simulate(
 
     Examples
     --------
-    >>> from fahvctl import trim
-    >>> from fahvctl.designs.lqr_integral import design
+    >>> from fahvctl import designs, trim
     >>> from fahvctl.sim.references import prefilter_reference
     >>> tp = trim(7846.4, 85000.0)
-    >>> ctrl = design(tp)
+    >>> ctrl = designs.create("lqr", tp)
     >>> ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=100.0)
     >>> res = simulate(tp.params, ctrl, ref, x0=tp, t_final=1.0)
     >>> res.success, res.final_time
@@ -462,14 +586,17 @@ def simulate(
     z_rec = np.empty((n_rec, nz))
     w_rec = np.empty((n_rec, nw))
     r_rec = np.empty((n_rec, len(REFERENCE_NAMES)))
-    ucmd_rec = np.empty((n_rec, 2))
-    uapp_rec = np.empty((n_rec, 2))
+    ucmd_rec = np.empty((n_rec, N_COMMANDS))
+    uapp_rec = np.empty((n_rec, N_COMMANDS))
     d_rec = np.empty((n_rec, nd))
     stats = np.zeros(N_STATS)
+    extremes = np.zeros(N_EXTREMES)
+    # a compiled update runs in the compiled loop; a plain-Python one in the same loop body
+    # at Python level (its per-sample work after the update is the same compiled function)
+    loop = _loop if controller.compiled else _loop_py
     started = _time.perf_counter()
-    status, n, k_stop = _loop(
-        controller.deriv,
-        controller.output,
+    status, n, k_stop = loop(
+        controller.update,
         reference.deriv,
         reference.output,
         np.array(p.vector),
@@ -494,7 +621,9 @@ def simulate(
         uapp_rec,
         d_rec,
         stats,
+        extremes,
     )
+    status, n, k_stop = int(status), int(n), int(k_stop)
     wall = _time.perf_counter() - started
     message = _stop_message(int(status), float(t_rec[n - 1]), x_rec[n - 1], p)
     provenance = {
@@ -511,6 +640,7 @@ def simulate(
         "substeps": int(substeps),
         "record_every": int(record_every),
         "samples_run": int(k_stop),
+        "controller_loop": "compiled" if controller.compiled else "python",
         "wall_time_s": wall,
     }
     result = SimulationResult(
@@ -525,12 +655,13 @@ def simulate(
         controller_state_names=controller.state_names,
         diagnostic_names=controller.diagnostic_names,
         reference_state_names=reference.state_names,
-        commanded_names=CONTROL_OUTPUT_NAMES,
-        success=status == 0,
+        commanded_names=COMMAND_NAMES,
+        success=status == STATUS_OK,
         status=int(status),
         message=message,
         saturated_time={name: stats[i] for i, name in enumerate(physics.INPUT_NAMES)},
         rate_limited_time={name: stats[2 + i] for i, name in enumerate(physics.INPUT_NAMES)},
+        extremes=dict(zip(EXTREME_NAMES, extremes.tolist(), strict=True)),
         provenance=provenance,
     )
     if throw and not result.success:

@@ -25,7 +25,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numba import njit, types
 
-from fahvctl.sim.controllers import REFERENCE_NAMES, _reduce_frozen
+from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
+from fahvctl.sim.signals import REFERENCE_NAMES
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct

@@ -16,25 +16,13 @@ from types import MappingProxyType
 import numpy as np
 
 from fahvctl.model import physics
-from fahvctl.sim.controllers import CONTROL_OUTPUT_NAMES, REFERENCE_NAMES, _reduce_frozen
+from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
+from fahvctl.sim.signals import COMMAND_NAMES as CONTROL_OUTPUT_NAMES
+from fahvctl.sim.signals import REFERENCE_NAMES, STATUS_MESSAGES
 
 __all__ = ["STATUS_MESSAGES", "SimulationResult"]
 
-STATUS_MESSAGES = MappingProxyType(
-    {
-        0: "completed",
-        1: "plant state not finite",
-        2: "angle of attack outside the fits' range",
-        3: "airspeed outside the fits' range",
-        4: "altitude outside the fits' range",
-        5: "controller state or output not finite",
-        6: "reference not finite",
-        7: "controller output has the wrong length",
-        8: "the ODE solver failed (python-control reference path)",
-        -1: "the run raised an exception",
-    }
-)
-"""Status codes of :attr:`SimulationResult.status` (0 is success)."""
+# STATUS_MESSAGES: the status codes of SimulationResult.status (0 is success)
 
 _ARRAY_FIELDS = (
     "time",
@@ -117,6 +105,11 @@ class SimulationResult:
         Seconds each channel's command spent beyond its saturation limits.
     rate_limited_time : Mapping[str, float]
         Seconds each channel spent on its rate limit.
+    extremes : Mapping[str, float]
+        Peaks over *every* sample, however decimated the record (the engine's
+        ``EXTREME_NAMES``: ``max_abs_e_V`` [ft/s], ``max_abs_e_h`` [ft] against the reference
+        given to the controller, ``alpha_min``/``alpha_max`` [rad], ``max_abs_Phi_c_cmd`` [-],
+        ``max_abs_delta_e_cmd`` [rad]); empty for results from other sources.
     provenance : Mapping
         JSON-ready: fahvctl version, git commit, parameter set, controller, reference,
         actuator, sample time, substeps, decimation, wall time...
@@ -146,6 +139,7 @@ class SimulationResult:
     rate_limited_time: Mapping[str, float] = dataclasses.field(
         default_factory=lambda: MappingProxyType({})
     )
+    extremes: Mapping[str, float] = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     provenance: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     _index: Mapping = dataclasses.field(init=False, repr=False, compare=False)
 
@@ -167,7 +161,7 @@ class SimulationResult:
                     raise ValueError(f"signal name {name!r} appears twice")
                 index[name] = (field, j)
         object.__setattr__(self, "_index", MappingProxyType(index))
-        for label in ("saturated_time", "rate_limited_time"):
+        for label in ("saturated_time", "rate_limited_time", "extremes"):
             object.__setattr__(
                 self,
                 label,
@@ -250,6 +244,7 @@ class SimulationResult:
             message=self.message,
             saturated_time=dict(self.saturated_time),
             rate_limited_time=dict(self.rate_limited_time),
+            extremes=dict(self.extremes),
             provenance=_jsonable(self.provenance),
         )
         return meta
@@ -297,5 +292,6 @@ class SimulationResult:
             message=meta["message"],
             saturated_time=meta["saturated_time"],
             rate_limited_time=meta["rate_limited_time"],
+            extremes=meta.get("extremes", {}),
             provenance=meta["provenance"],
         )

@@ -20,7 +20,7 @@ import dataclasses
 import hashlib
 import math
 import time as _time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,6 @@ from fahvctl.sim.metrics import summarize
 from fahvctl.studies.scenarios import Scenario, builtin_scenarios, load_scenario
 
 __all__ = [
-    "CONTROLLERS",
     "SCORE_SCALES",
     "Run",
     "Comparison",
@@ -48,67 +47,13 @@ def _design_path(name: str) -> Path:
     return DESIGN_DIR / f"{name}.toml"
 
 
-def _lqr(tp):
-    from fahvctl.designs.lqr import lqr_controller
-
-    return lqr_controller(tp)
-
-
-def _lmi(tp):
-    from fahvctl.designs.lmi import lmi_controller
-
-    return lmi_controller(tp)
-
-
-def _slc(tp):
-    from fahvctl.designs.slc import slc_controller
-
-    return slc_controller(tp)
-
-
-def _smc(tp):
-    from fahvctl.designs.smc import smc_controller
-
-    return smc_controller("wang2013", tp)
-
-
-def _smc_trim(tp):
-    from fahvctl.designs.smc import smc_controller
-
-    return smc_controller("wang2013", tp, chain_offset="trim", name="afts-smc-trim")
-
-
-def _smc_frozen(tp):
-    from fahvctl.designs.ablations import frozen_adaptation_smc
-
-    return frozen_adaptation_smc(tp)
-
-
-def _smc_linear(tp):
-    from fahvctl.designs.ablations import linear_smc
-
-    return linear_smc(tp)
-
-
-CONTROLLERS: dict[str, tuple[Callable, str, str]] = {
-    "lqr": (_lqr, "lqr", "LQR + integral action, back-calculation anti-windup"),
-    "lmi": (_lmi, "lmi", "LMI robust state feedback, decay-rate certificate"),
-    "slc": (_slc, "slc", "sequential loop closure, command-filtered backstepping"),
-    "afts-smc": (_smc, "wang2013", "headline adaptive finite-time SMC, the paper's law"),
-    "afts-smc-trim": (
-        _smc_trim,
-        "wang2013",
-        "headline SMC with the trim calibration of its derivative chain",
-    ),
-    "afts-smc-frozen": (_smc_frozen, "wang2013", "ablation: afts-smc-trim, adaptation frozen"),
-    "linear-smc": (_smc_linear, "wang2013", "ablation: afts-smc-trim with linear surfaces"),
-}
-"""name -> (factory(trim_point) -> Controller, design file stem, description)."""
-
-
 def controller_names() -> tuple[str, ...]:
-    """Names accepted by :func:`run_comparison`."""
-    return tuple(CONTROLLERS)
+    """The default controllers of :func:`run_comparison`: every built-in design of the
+    registry (:func:`fahvctl.designs.names` also lists installed plugins; any of those, or a
+    ``module:function`` spec, can be named explicitly)."""
+    from fahvctl.designs.registry import BUILTIN
+
+    return tuple(BUILTIN)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -266,7 +211,7 @@ def run_comparison(
     scenarios : sequence of str or Scenario, optional
         Scenario names, paths or objects (default: every built-in scenario).
     controllers : sequence of str, optional
-        Names from :data:`CONTROLLERS` (default: all).
+        Registry names or ``module:function`` specs (default: :func:`controller_names`).
     t_final : float, optional
         Override of every scenario's duration [s] (a short horizon for tests).
     sample_time : float, optional
@@ -292,10 +237,10 @@ def run_comparison(
         s if isinstance(s, Scenario) else load_scenario(s)
         for s in (scenarios or builtin_scenarios())
     ]
-    names = list(controllers or CONTROLLERS)
-    unknown = [n for n in names if n not in CONTROLLERS]
-    if unknown:
-        raise InputError(f"unknown controller {unknown[0]!r}; available: {', '.join(CONTROLLERS)}")
+    from fahvctl.designs.registry import create, resolve
+
+    names = list(controllers or controller_names())
+    entries = {n: resolve(n) for n in names}  # unknown names fail here, before any run
     if t_final is not None and not (math.isfinite(t_final) and t_final > 0):
         raise InputError(f"t_final must be positive, got {t_final!r}")
     bar = None
@@ -318,14 +263,13 @@ def run_comparison(
         truth_tp = trim(s.velocity, s.altitude, 0.0, truth) if s.uncertainty else tp
         horizon = s.t_final if t_final is None else t_final
         for name in names:
-            factory = CONTROLLERS[name][0]
             t0 = _time.perf_counter()
             ctrl, design_error = None, None
             if not tp.success:
                 design_error = f"trim failed: {tp.message}"
             else:
                 try:
-                    ctrl = factory(tp)
+                    ctrl = create(name, tp)
                 except Exception as exc:  # noqa: BLE001 - reported, the study carries on
                     design_error = f"{type(exc).__name__}: {exc}"
             t1 = _time.perf_counter()
@@ -389,12 +333,14 @@ def run_comparison(
     rankings = {s.name: _rank([r for r in runs if r.scenario == s.name]) for s in scen}
     designs = {}
     for name in names:
-        stem = CONTROLLERS[name][1]
-        path = _design_path(stem)
+        entry = entries[name]
+        path = _design_path(entry.design_file) if entry.design_file else None
         designs[name] = {
-            "description": CONTROLLERS[name][2],
-            "file": str(path),
-            "sha256": _sha256(path),
+            "description": entry.description,
+            "factory": entry.target,
+            "source": entry.source,
+            "file": None if path is None else str(path),
+            "sha256": None if path is None else _sha256(path),
         }
     completed = sum(r.success for r in runs)
     return Comparison(

@@ -1,0 +1,279 @@
+"""The design registry: every controller design under a name, with one factory signature.
+
+A factory is any callable::
+
+    factory(trim_point, *, design=None, **options) -> Controller
+
+``trim_point`` is the :class:`~fahvctl.model.trim.TrimPoint` the controller is designed at
+(its parameter set is the design model), ``design`` a design file (path or built-in name;
+``None`` takes the design's default file) and ``options`` the design's own keyword options.
+
+Three sources, looked up in this order:
+
+1. the built-in designs of :data:`BUILTIN`;
+2. installed packages that declare an entry point in the group ``fahvctl.designs``
+   (``[project.entry-points."fahvctl.designs"] my-pid = "my_pkg.pid:create"``);
+3. a ``package.module:function`` spec, imported on use (a design in your own file, with no
+   registration at all). Wherever the command line takes a controller name it takes such a
+   spec too.
+
+:func:`names` lists 1 and 2; :func:`create` accepts all three.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import importlib.metadata
+import inspect
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
+
+from fahvctl.errors import InputError
+
+__all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "DesignEntry", "names", "entries", "resolve", "create"]
+
+ENTRY_POINT_GROUP = "fahvctl.designs"
+"""Entry-point group through which installed packages add designs."""
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignEntry:
+    """One registered design.
+
+    Attributes
+    ----------
+    name : str
+        Registry name.
+    target : str
+        ``module:function`` of the factory (imported only when the design is built).
+    description : str
+        One line.
+    design_file : str or None
+        Default design file (built-in name), if the design reads one.
+    source : str
+        ``"builtin"``, ``"entry point (<distribution>)"`` or ``"module:function spec"``.
+    """
+
+    name: str
+    target: str
+    description: str
+    design_file: str | None = None
+    source: str = "builtin"
+
+    def factory(self) -> Callable:
+        """Import and return the factory."""
+        return _import_target(self.target, self.name)
+
+
+def _entry(name, target, description, design_file=None) -> DesignEntry:
+    return DesignEntry(name, target, description, design_file)
+
+
+BUILTIN: Mapping[str, DesignEntry] = MappingProxyType(
+    {
+        e.name: e
+        for e in (
+            _entry(
+                "lqr",
+                "fahvctl.designs.lqr:create",
+                "LQR + integral action on e_V, e_h; back-calculation anti-windup; options "
+                "anti_windup, schedule_dynamic_pressure",
+                "lqr",
+            ),
+            _entry(
+                "lmi",
+                "fahvctl.designs.lmi:create",
+                "LMI robust state feedback with a decay-rate certificate",
+                "lmi",
+            ),
+            _entry(
+                "slc",
+                "fahvctl.designs.slc:create",
+                "sequential loop closure, command-filtered backstepping",
+                "slc",
+            ),
+            _entry(
+                "afts-smc",
+                "fahvctl.designs.smc:create",
+                "the seed's adaptive finite-time SMC, the paper's law; options chain_offset, "
+                "s_regularization, adapt, robust",
+                "wang2013",
+            ),
+            _entry(
+                "afts-smc-trim",
+                "fahvctl.designs.smc:create_trim_calibrated",
+                "the seed's SMC with the trim calibration of its derivative chain",
+                "wang2013",
+            ),
+            _entry(
+                "afts-smc-frozen",
+                "fahvctl.designs.ablations:create_frozen",
+                "ablation: afts-smc-trim with the adaptation frozen",
+                "wang2013",
+            ),
+            _entry(
+                "linear-smc",
+                "fahvctl.designs.ablations:create_linear",
+                "ablation: afts-smc-trim with linear sliding surfaces",
+                "wang2013",
+            ),
+        )
+    }
+)
+"""The built-in designs, by name."""
+
+
+def _import_target(target: str, label: str) -> Callable:
+    module_name, sep, attr = target.partition(":")
+    if not sep or not module_name or not attr:
+        raise InputError(f"controller {label!r}: expected 'package.module:function'")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise InputError(f"controller {label!r}: cannot import {module_name!r}: {exc}") from None
+    obj = module
+    for part in attr.split("."):
+        obj = getattr(obj, part, None)
+        if obj is None:
+            raise InputError(f"controller {label!r}: {module_name!r} has no {attr!r}")
+    if not callable(obj):
+        raise InputError(f"controller {label!r}: {target!r} is not callable")
+    return obj
+
+
+def _entry_points() -> dict[str, DesignEntry]:
+    found = {}
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        dist = getattr(getattr(ep, "dist", None), "name", None) or "unknown distribution"
+        found[ep.name] = DesignEntry(
+            ep.name, ep.value, f"from {dist}", None, f"entry point ({dist})"
+        )
+    return found
+
+
+def entries() -> tuple[DesignEntry, ...]:
+    """Every registered design: the built-ins, then installed entry points."""
+    plugins = {k: v for k, v in _entry_points().items() if k not in BUILTIN}
+    return tuple(BUILTIN.values()) + tuple(plugins[k] for k in sorted(plugins))
+
+
+def names() -> tuple[str, ...]:
+    """Names of every registered design (built-ins first).
+
+    Examples
+    --------
+    >>> names()[:3]
+    ('lqr', 'lmi', 'slc')
+    """
+    return tuple(e.name for e in entries())
+
+
+def resolve(name: str) -> DesignEntry:
+    """The entry for a registry name or a ``module:function`` spec.
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        An unknown name (with the registered ones and a did-you-mean), or a spec that cannot
+        be imported.
+    """
+    if not isinstance(name, str) or not name.strip():
+        raise InputError("controller name must be a non-empty string")
+    if name in BUILTIN:
+        return BUILTIN[name]
+    plugins = _entry_points()
+    if name in plugins:
+        return plugins[name]
+    if ":" in name:
+        _import_target(name, name)  # fail now, with the reason, not at build time
+        return DesignEntry(name, name, "user design", None, "module:function spec")
+    import difflib
+
+    known = names()
+    close = difflib.get_close_matches(name, known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    raise InputError(
+        f"unknown controller {name!r}{hint}; registered: {', '.join(known)}; "
+        "or give a 'package.module:function' spec"
+    )
+
+
+def create(name: str, trim_point, *, design=None, **options):
+    """Build a controller from the registry.
+
+    Parameters
+    ----------
+    name : str
+        Registry name (:func:`names`) or ``package.module:function`` spec.
+    trim_point : TrimPoint
+        A successful trim to design at.
+    design : str or Path, optional
+        Design file (path or built-in name); default: the design's own.
+    **options
+        The design's keyword options (see ``fahvctl designs``).
+
+    Returns
+    -------
+    fahvctl.sim.controllers.Controller
+        With ``provenance["registry"]`` naming the entry it came from.
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        Unknown name, a failed trim, an option the design does not take, or a factory that
+        does not return a Controller.
+
+    Examples
+    --------
+    >>> from fahvctl import trim
+    >>> ctrl = create("lqr", trim(7710.0, 85000.0))
+    >>> ctrl.name, ctrl.state_names
+    ('lqr', ('int_e_V', 'int_e_h'))
+    """
+    from fahvctl.sim.controllers import Controller
+
+    entry = resolve(name)
+    if not getattr(trim_point, "success", False):
+        message = getattr(trim_point, "message", "not a TrimPoint")
+        raise InputError(f"controller {name!r}: cannot design at a failed trim: {message}")
+    factory = entry.factory()
+    _check_options(factory, name, options)
+    ctrl = factory(trim_point, design=design, **options)
+    if not isinstance(ctrl, Controller):
+        raise InputError(
+            f"controller {name!r}: {entry.target} returned {type(ctrl).__name__}, "
+            "not a fahvctl.sim.controllers.Controller"
+        )
+    provenance = dict(ctrl.provenance)
+    provenance["registry"] = {
+        "name": entry.name,
+        "target": entry.target,
+        "source": entry.source,
+        "design": None if design is None else str(design),
+        "options": {k: _jsonable(v) for k, v in options.items()},
+    }
+    return dataclasses.replace(ctrl, provenance=provenance)
+
+
+def _check_options(factory: Callable, name: str, options: Mapping) -> None:
+    try:
+        sig = inspect.signature(factory)
+    except (TypeError, ValueError):  # pragma: no cover - builtins without a signature
+        return
+    params = sig.parameters.values()
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params):
+        return
+    accepted = {p.name for p in params if p.kind is inspect.Parameter.KEYWORD_ONLY}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise InputError(
+            f"controller {name!r} takes no option {unknown[0]!r}; "
+            f"its options: {', '.join(sorted(accepted - {'design'})) or 'none'}"
+        )
+
+
+def _jsonable(value):
+    if isinstance(value, bool | int | float | str) or value is None:
+        return value
+    return repr(value)

@@ -128,13 +128,13 @@ def test_build_hook_writes_the_commit(tmp_path):
 
 
 def test_engine_result_carries_the_block(flexible):
-    from fahvctl.designs.lqr_integral import design
+    from fahvctl import designs
     from fahvctl.model.trim import trim
     from fahvctl.sim.engine import simulate
     from fahvctl.sim.references import prefilter_reference
 
     tp = trim(7846.4, 85000.0, 0.0, flexible)
     ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=10.0, delta_altitude=0.0)
-    res = simulate(flexible, design(tp), ref, x0=tp, t_final=0.05)
+    res = simulate(flexible, designs.create("lqr", tp), ref, x0=tp, t_final=0.05)
     assert KEYS <= set(res.provenance)
     assert res.provenance["git_commit"] == prov.source_commit()[0]

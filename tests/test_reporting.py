@@ -167,17 +167,19 @@ def test_no_design_survives_on_the_cli_and_in_the_report(tmp_path):
     assert _cli("verify", str(out)).returncode == 0
 
 
-def test_a_design_that_fails_to_build_blocks_the_best(tmp_path, capsys, monkeypatch):
-    def broken(tp):
-        raise RuntimeError("no gains")
+def broken_design(trim_point, **options):
+    """A design factory that cannot build its controller (a registry module:function spec)."""
+    raise RuntimeError("no gains")
 
-    monkeypatch.setitem(compare.CONTROLLERS, "broken", (broken, "lqr", "fails to build"))
+
+def test_a_design_that_fails_to_build_blocks_the_best(tmp_path, capsys):
+    broken = f"{__name__}:broken_design"
     code = main(["compare", "--out", str(tmp_path / "cmp"), "--scenarios", "nominal",
-                 "--controllers", "lqr,broken", "--t-final", "5", "--no-progress"])  # fmt: skip
+                 "--controllers", f"lqr,{broken}", "--t-final", "5", "--no-progress"])  # fmt: skip
     out = capsys.readouterr().out
     assert code == 0  # lqr completed: the study ran
-    assert "best in" not in out and "broken could not be built" in out
-    assert "broken could not be built" in (tmp_path / "cmp" / "report.html").read_text()
+    assert "best in" not in out and f"{broken} could not be built" in out
+    assert f"{broken} could not be built" in (tmp_path / "cmp" / "report.html").read_text()
 
 
 @pytest.mark.parametrize(

@@ -15,11 +15,8 @@ from fahvctl.sim.results import ResultFileError, SimulationResult
 
 
 @pytest.fixture(scope="module")
-def saved(
-    tmp_path_factory,
-):
-    from fahvctl import load_parameters
-    from fahvctl.designs.lqr_integral import design
+def saved(tmp_path_factory):
+    from fahvctl import designs, load_parameters
     from fahvctl.model.trim import trim
     from fahvctl.sim.engine import simulate
     from fahvctl.sim.references import prefilter_reference
@@ -27,7 +24,7 @@ def saved(
     p = load_parameters("flexible")
     tp = trim(7846.4, 85000.0, 0.0, p)
     ref = prefilter_reference(tp.velocity, tp.altitude, delta_velocity=10.0, delta_altitude=0.0)
-    res = simulate(p, design(tp), ref, x0=tp, t_final=0.5)
+    res = simulate(p, designs.create("lqr", tp), ref, x0=tp, t_final=0.5)
     return res.save(tmp_path_factory.mktemp("res") / "run.npz")
 
 

@@ -2,8 +2,10 @@
 
 ``build_py`` also writes ``fahvctl/_build_info.json`` into the build, with the commit of the
 checkout the package is built from (or ``"unknown"`` and the reason), so that a non-editable
-install records its source commit (:mod:`fahvctl.provenance`). The file is generated, never
-committed (``.gitignore``). Editable installs read git directly and skip it.
+install records its source commit (:mod:`fahvctl.provenance`). ``sdist`` writes the same file
+into the source archive, so a wheel built from it (``python -m build``) keeps the commit. The
+file is generated, never committed (``.gitignore``). Editable installs read git directly and
+skip it.
 """
 
 import importlib.util
@@ -12,6 +14,7 @@ from pathlib import Path
 
 from setuptools import setup
 from setuptools.command.build_py import build_py
+from setuptools.command.sdist import sdist
 
 HERE = Path(__file__).resolve().parent
 
@@ -27,6 +30,18 @@ def _provenance_module():
     return module
 
 
+def _build_info() -> tuple[str, str]:
+    """The file's text: the checkout's commit, else the one an sdist carried, else unknown."""
+    prov = _provenance_module()
+    commit, reason = prov.git_commit_of(HERE)
+    if commit is None:
+        carried = HERE / "fahvctl" / prov.BUILD_INFO_FILE  # present only in an sdist
+        if carried.is_file():
+            return prov.BUILD_INFO_FILE, carried.read_text()
+    info = {"git_commit": commit or "unknown", "reason": reason}
+    return prov.BUILD_INFO_FILE, json.dumps(info, indent=1) + "\n"
+
+
 class build_py_with_commit(build_py):
     """``build_py`` that also writes the build-time commit file."""
 
@@ -34,12 +49,21 @@ class build_py_with_commit(build_py):
         super().run()
         if getattr(self, "editable_mode", False) or self.dry_run:
             return
-        prov = _provenance_module()
-        commit, reason = prov.git_commit_of(HERE)
-        info = {"git_commit": commit or "unknown", "reason": reason}
-        target = Path(self.build_lib) / "fahvctl" / prov.BUILD_INFO_FILE
+        name, text = _build_info()
+        target = Path(self.build_lib) / "fahvctl" / name
         target.parent.mkdir(parents=True, exist_ok=True)
-        target.write_text(json.dumps(info, indent=1) + "\n")
+        target.write_text(text)
 
 
-setup(cmdclass={"build_py": build_py_with_commit})
+class sdist_with_commit(sdist):
+    """``sdist`` whose archive carries the build-time commit file."""
+
+    def make_release_tree(self, base_dir, files):
+        super().make_release_tree(base_dir, files)
+        name, text = _build_info()
+        target = Path(base_dir) / "fahvctl" / name
+        target.unlink(missing_ok=True)  # may be a hard link into the checkout
+        target.write_text(text)
+
+
+setup(cmdclass={"build_py": build_py_with_commit, "sdist": sdist_with_commit})

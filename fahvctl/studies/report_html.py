@@ -153,12 +153,17 @@ def _figures(comparison, scenario) -> list[tuple[str, str]]:
                 if ref is not None:
                     y = y - np.asarray(res[ref], dtype=float)
                 style = "-" if r.success else "--"
-                ax.plot(res.time, scale * y, style, lw=1.0, label=r.controller)
+                (line,) = ax.plot(res.time, scale * y, style, lw=1.0, label=r.controller)
+                if not r.success:  # where it stopped (the tables give the reason)
+                    ax.plot(res.time[-1], scale * y[-1], "x", ms=8, color=line.get_color(),
+                            gid="divergence")  # fmt: skip
             if scenario.t_fault is not None:
                 ax.axvline(scenario.t_fault, color="k", lw=0.6, ls=":")
             ax.set_ylabel(label)
             ax.grid(True, lw=0.3)
-        axes[0].set_title(f"{scenario.name}: {title} (dashed: diverged; dotted: fault)")
+        axes[0].set_title(
+            f"{scenario.name}: {title} (dashed: diverged, x where it stopped; dotted: fault)"
+        )
         axes[-1].set_xlabel("t [s]")
         axes[0].legend(fontsize=7, ncol=4, loc="best")
         fig.tight_layout()

@@ -22,6 +22,7 @@ import time as _time
 import control as ct
 import numpy as np
 
+from fahvctl import provenance as _prov
 from fahvctl.model import physics
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 from fahvctl.sim.actuators import Actuator, actuator_system, healthy_actuator
@@ -194,6 +195,7 @@ def reference_response(
         status=0 if resp.success else 8,
         message=f"solve_ivp {method}: " + str(resp.message or "completed"),
         provenance={
+            **_prov.provenance(),
             "engine": f"control.input_output_response, solve_ivp {method}",
             "rtol": rtol,
             "atol": atol,

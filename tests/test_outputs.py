@@ -74,6 +74,19 @@ def test_rerun_needs_overwrite_and_replaces_whole(tmp_path):
     assert _siblings(out) == []
 
 
+def test_overwrite_never_replaces_a_folder_no_study_wrote(tmp_path):
+    mine = tmp_path / "notes"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("years of work")
+    with pytest.raises(InputError, match="not a fahvctl results folder"):
+        outputs.check_study_target(mine, overwrite=True)
+    with pytest.raises(InputError, match="not a fahvctl results folder"):
+        with outputs.study_folder(mine, overwrite=True):
+            pass
+    assert (mine / "thesis.tex").read_text() == "years of work"
+    assert _siblings(mine) == []
+
+
 def test_unwritable_or_wrong_targets_are_refused(tmp_path):
     (tmp_path / "file").write_text("")
     for bad, needle in ((UNWRITABLE, "cannot write"), (tmp_path / "file" / "out", "not a folder"),

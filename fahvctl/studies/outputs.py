@@ -5,7 +5,8 @@ lists every file in ``manifest.json`` with its sha256 and size, and renames the 
 its name at the end: the folder under the target name is complete or absent. A killed run
 leaves only the hidden ``.partial`` sibling, which the next run into the same target
 removes. A folder that already holds results is replaced whole, and only when the caller
-says so (``overwrite=True``, the CLI's ``--overwrite``).
+says so (``overwrite=True``, the CLI's ``--overwrite``) and the folder has a manifest (a
+study wrote it): ``--out ~ --overwrite`` never deletes a home folder.
 
 :func:`verify` checks a folder against its manifest (``fahvctl verify DIR``).
 
@@ -186,15 +187,24 @@ def check_study_target(out: str | Path, overwrite: bool = False, what: str = "--
     Raises
     ------
     fahvctl.errors.InputError
-        Not writable, not a folder, or holding files without ``overwrite``.
+        Not writable, not a folder, holding files without ``overwrite``, or holding files
+        but no manifest (``overwrite`` replaces only a folder that a study wrote).
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{what} {out}: exists and is not a folder")
-    if out.is_dir() and any(out.iterdir()) and not overwrite:
-        raise InputError(
-            f"{what} {out}: the folder already holds files; pass --overwrite to replace it whole"
-        )
+    if out.is_dir() and any(out.iterdir()):
+        if not overwrite:
+            raise InputError(
+                f"{what} {out}: the folder already holds files; pass --overwrite to replace "
+                "it whole"
+            )
+        if not (out / MANIFEST).is_file():
+            # --overwrite deletes the folder: only ever one that a study wrote
+            raise InputError(
+                f"{what} {out}: holds files but no {MANIFEST}, so it is not a fahvctl results "
+                "folder; --overwrite replaces only those (move or remove it yourself)"
+            )
     check_writable(out, what)
     return out
 

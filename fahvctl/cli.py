@@ -20,7 +20,16 @@ from fahvctl.model.parameters import ParameterError
 
 __all__ = ["main", "COMMAND_MODULES"]
 
-COMMAND_MODULES = ("report", "trim", "linearize", "validate", "simulate", "study", "compare")
+COMMAND_MODULES = (
+    "report",
+    "trim",
+    "linearize",
+    "validate",
+    "designs",
+    "simulate",
+    "study",
+    "compare",
+)
 """Subcommand modules, in the order ``fahvctl --help`` lists them."""
 
 

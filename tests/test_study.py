@@ -68,7 +68,7 @@ def test_sample_time_study_short(tmp_path):
 
 
 def test_sample_time_rows_computed_from_runs():
-    base = study.SeedCase(label="flex", t_final=10.0, chain_offset="trim")
+    base = study.seed_case("flex", t_final=10.0, chain_offset="trim")
     results = study.run_cases(study.sample_time_cases(base, (1e-3,)), progress=None)
     (row,) = study.sample_time_table(results, window=5.0)
     res = results[0].result
@@ -95,7 +95,7 @@ def test_bad_input_exits_2(tmp_path, capsys, argv, needle):
 
 def test_diverging_case_is_reported_not_raised():
     # The paper's law on the rigid set leaves the fits' alpha range early (see the report).
-    cr = study.run_case(study.SeedCase(label="rigid", model="parker2007-rigid", t_final=30.0))
+    cr = study.run_case(study.seed_case("rigid", model="parker2007-rigid", t_final=30.0))
     assert not cr.result.success
     assert "diverged at t =" in cr.result.message
     conv = cr.claims[0]

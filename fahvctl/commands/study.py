@@ -141,8 +141,8 @@ def run_sample_time(args) -> int:
             raise InputError(f"--variants: unknown variant {v!r} (known: paper, calibrated)")
     cases = []
     for v in variants:
-        base = study.SeedCase(
-            label=f"{study.model_tag(args.model)}-{v}",
+        base = study.seed_case(
+            f"{study.model_tag(args.model)}-{v}",
             model=args.model,
             design=args.design,
             t_final=args.t_final,

@@ -32,6 +32,7 @@ import math
 import os
 import subprocess
 import time as _time
+import types as pytypes
 from collections.abc import Mapping, Sequence
 from functools import lru_cache
 from pathlib import Path
@@ -56,7 +57,7 @@ from fahvctl.sim.actuators import (
     healthy_actuator,
 )
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
-from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, Reference
+from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
@@ -380,6 +381,44 @@ def _loop_py(
     return counters[0], counters[1], k
 
 
+class _FunctionAddress(types.WrapperAddressProtocol):
+    """A compiled function's address, resolved once: passing a dispatcher from Python to a
+    first-class-function argument resolves it at every call (tens of microseconds), which
+    the Python-level loop would pay at every sample."""
+
+    def __init__(self, dispatcher, signature):
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self._address = _get_wrapper_address(dispatcher, signature)
+        self._signature = signature
+
+    def __wrapper_address__(self):
+        return self._address
+
+    def signature(self):
+        return self._signature
+
+
+def _python_loop():
+    """:func:`_loop_py` at Python level for plain-Python controllers: the same code object,
+    with ``_after_update`` bound to the compiled function's direct entry point (which skips
+    the dispatcher's per-call overload resolution, about half the cost of a call)."""
+    try:
+        step = _after_update.overloads[_AFTER_UPDATE_SIGNATURE.args].entry_point
+    except (AttributeError, KeyError):  # pragma: no cover - other numba versions
+        return _loop_py
+    namespace = {**_loop_py.__globals__, "_after_update": step}
+    return pytypes.FunctionType(_loop_py.__code__, namespace, "_loop_python")
+
+
+def _resolved(dispatcher, signature):
+    """``dispatcher`` as a :class:`_FunctionAddress` (or itself where numba lacks it)."""
+    try:
+        return _FunctionAddress(dispatcher, signature)
+    except (ImportError, AttributeError, TypeError):  # pragma: no cover - other numba
+        return dispatcher
+
+
 def _compile_loop():
     return njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")(_loop_py)
 
@@ -403,6 +442,7 @@ _CACHE_DEPENDENCIES = (
 
 
 _loop = compile_fresh(_compile_loop, "engine._loop", _CACHE_DEPENDENCIES)
+_LOOP_PYTHON = _python_loop()
 
 
 # --- pickling of parameter sets (for worker processes) ------------------------------------
@@ -593,11 +633,14 @@ def simulate(
     extremes = np.zeros(N_EXTREMES)
     # a compiled update runs in the compiled loop; a plain-Python one in the same loop body
     # at Python level (its per-sample work after the update is the same compiled function)
-    loop = _loop if controller.compiled else _loop_py
+    if controller.compiled:
+        loop, ref_deriv = _loop, reference.deriv
+    else:
+        loop, ref_deriv = _LOOP_PYTHON, _resolved(reference.deriv, REFERENCE_SIGNATURE)
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,
-        reference.deriv,
+        ref_deriv,
         reference.output,
         np.array(p.vector),
         np.array(controller.params),

@@ -27,7 +27,7 @@ import numpy as np
 
 from fahvctl.errors import InputError
 from fahvctl.sim.metrics import summarize
-from fahvctl.studies.scenarios import Scenario, builtin_scenarios, load_scenario
+from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, Scenario, load_scenario
 
 __all__ = [
     "SCORE_SCALES",
@@ -235,7 +235,7 @@ def run_comparison(
 
     scen = [
         s if isinstance(s, Scenario) else load_scenario(s)
-        for s in (scenarios or builtin_scenarios())
+        for s in (scenarios or COMPARISON_SCENARIOS)
     ]
     from fahvctl.designs.registry import create, resolve
 

@@ -1,10 +1,19 @@
 """Comparison scenarios as data: TOML files in ``fahvctl/studies/data/``.
 
-A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the initial level trim,
-the prefiltered V and h steps and the duration), an optional ``[uncertainty]`` table of
-signed percentages applied to the truth model's coefficients (the controllers are designed
-on the nominal set), and optional ``[[faults]]`` entries (channel ``"Phi_c"``,
-``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.sim.actuators.Fault`). Errors are
+A scenario is one experiment as data, the single experiment concept of fahvctl: the truth
+model, the flight condition, the manoeuvre and its prefilter, the horizon, the sampling and
+the faults. The comparison runs every controller in each scenario; the seed study runs the
+seed's controller in its own scenarios (``seed-fault``, ``seed-fault-rigid``) and checks the
+paper's claims.
+
+A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the truth ``model``, the
+initial level trim, the prefiltered V and h steps, the prefilter's ``omega`` and ``zeta``,
+optionally ``prefilter = "second-order"`` or ``"fifth-order"``, and the duration ``t_final``),
+an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an optional
+``[uncertainty]`` table of signed percentages applied to the truth model's coefficients (the
+controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
+``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
+:class:`fahvctl.sim.actuators.Fault`, ``location`` included). Errors are
 :class:`fahvctl.errors.InputError` naming the file and the key.
 """
 
@@ -20,9 +29,17 @@ from types import MappingProxyType
 from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
 from fahvctl.sim.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
-from fahvctl.sim.references import Reference, prefilter_reference
+from fahvctl.sim.references import Reference, prefilter_reference, smooth_prefilter_reference
 
-__all__ = ["SCENARIO_DIR", "Scenario", "builtin_scenarios", "load_scenario"]
+__all__ = [
+    "SCENARIO_DIR",
+    "PREFILTERS",
+    "COMPARISON_SCENARIOS",
+    "SEED_SCENARIOS",
+    "Scenario",
+    "builtin_scenarios",
+    "load_scenario",
+]
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "data"
 """Folder of the built-in scenario files."""
@@ -37,7 +54,10 @@ _MANEUVER = {
     "zeta": float,
     "t_final": float,
 }
-_FAULT_KEYS = ("channel", "kind", "t_fault", "effectiveness", "bias", "duration")
+_FAULT_KEYS = ("channel", "kind", "t_fault", "effectiveness", "bias", "duration", "location")
+PREFILTERS = ("second-order", "fifth-order")
+"""Reference generators: the seed's second-order filter, or the smoother fifth-order one."""
+_SIMULATION = {"sample_time": float, "record_every": int}
 _CHANNELS = ("Phi_c", "delta_e", "both")
 
 
@@ -58,6 +78,12 @@ class Scenario:
         Prefilter natural frequency [rad/s] and damping [-].
     t_final : float
         Duration [s].
+    prefilter : str
+        One of :data:`PREFILTERS`.
+    sample_time : float
+        Controller period [s].
+    record_every : int
+        Decimation of the recorded samples.
     uncertainty : Mapping[str, float]
         Signed percent change of each truth-model coefficient.
     faults : tuple of (str, Fault)
@@ -76,6 +102,9 @@ class Scenario:
     omega: float
     zeta: float
     t_final: float
+    prefilter: str = "second-order"
+    sample_time: float = 1e-3
+    record_every: int = 10
     uncertainty: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     faults: tuple = ()
     origin: str = ""
@@ -94,8 +123,25 @@ class Scenario:
             **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
         )
 
+    def __post_init__(self):
+        if self.prefilter not in PREFILTERS:
+            raise ValueError(f"prefilter must be one of {PREFILTERS}, not {self.prefilter!r}")
+        if not self.t_final > 0 or not self.sample_time > 0:
+            raise ValueError("t_final and sample_time must be positive")
+        if int(self.record_every) != self.record_every or self.record_every < 1:
+            raise ValueError("record_every must be a positive integer")
+
     def reference(self) -> Reference:
-        """The prefiltered V and h reference."""
+        """The prefiltered V and h reference (:data:`PREFILTERS`)."""
+        if self.prefilter == "fifth-order":
+            return smooth_prefilter_reference(
+                self.velocity,
+                self.altitude,
+                delta_velocity=self.delta_velocity,
+                delta_altitude=self.delta_altitude,
+                omega=self.omega,
+                zeta=self.zeta,
+            )
         return prefilter_reference(
             self.velocity,
             self.altitude,
@@ -127,6 +173,29 @@ class Scenario:
         levels = [f.effectiveness for _, f in self.faults if f.kind == "loss_of_effectiveness"]
         return min(levels) if levels else None
 
+    @property
+    def effectiveness(self) -> tuple[float, float]:
+        """Loss-of-effectiveness level of ``(Phi_c, delta_e)`` after the fault (1: none)."""
+        levels = [1.0, 1.0]
+        for channel, f in self.faults:
+            if f.kind != "loss_of_effectiveness":
+                continue
+            for i, name in enumerate(("Phi_c", "delta_e")):
+                if channel in (name, "both"):
+                    levels[i] = min(levels[i], f.effectiveness)
+        return (levels[0], levels[1])
+
+    @property
+    def fault_location(self) -> str:
+        """Where the faults act: ``"actuator"`` or ``"virtual_input"`` (``"actuator"`` when
+        there is no fault)."""
+        return self.faults[0][1].location if self.faults else "actuator"
+
+    def with_fault_location(self, location: str) -> Scenario:
+        """The same scenario with every fault acting at ``location``."""
+        faults = tuple((c, dataclasses.replace(f, location=location)) for c, f in self.faults)
+        return dataclasses.replace(self, faults=faults)
+
     def as_dict(self) -> dict:
         """JSON-ready description."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -135,18 +204,25 @@ class Scenario:
         return d
 
 
+COMPARISON_SCENARIOS = (
+    "nominal",
+    "seed-fault",
+    "elevator-loe",
+    "elevator-stuck",
+    "elevator-bias",
+    "aero-uncertainty",
+    "large-maneuver",
+)
+"""The comparative study's default scenarios, in study order."""
+
+SEED_SCENARIOS = ("seed-fault", "seed-fault-rigid")
+"""The seed study's scenarios: the paper's manoeuvre and fault on the flexible and rigid sets."""
+
+
 def builtin_scenarios() -> tuple[str, ...]:
-    """Names of the built-in scenarios, in study order."""
-    order = (
-        "nominal",
-        "seed-fault",
-        "elevator-loe",
-        "elevator-stuck",
-        "elevator-bias",
-        "aero-uncertainty",
-        "large-maneuver",
-    )
+    """Names of every built-in scenario: the comparison's in study order, then the rest."""
     found = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
+    order = COMPARISON_SCENARIOS + SEED_SCENARIOS
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 
@@ -188,7 +264,7 @@ def load_scenario(source: str | Path) -> Scenario:
         raise InputError(f"{path}: cannot read scenario: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise InputError(" ".join(f"{path}: not valid TOML: {exc}".split())) from None
-    unknown = sorted(set(data) - {"meta", "maneuver", "uncertainty", "faults"})
+    unknown = sorted(set(data) - {"meta", "maneuver", "simulation", "uncertainty", "faults"})
     if unknown:
         raise _err(path, unknown[0], "unknown section")
     meta = data.get("meta", {})
@@ -207,12 +283,31 @@ def load_scenario(source: str | Path) -> Scenario:
             values[key] = man[key]
         else:
             values[key] = _number(path, f"maneuver.{key}", man[key])
-    extra = sorted(set(man) - set(_MANEUVER))
+    if "prefilter" in man:
+        if man["prefilter"] not in PREFILTERS:
+            raise _err(path, "maneuver.prefilter", f"must be one of {PREFILTERS}")
+        values["prefilter"] = man["prefilter"]
+    extra = sorted(set(man) - set(_MANEUVER) - {"prefilter"})
     if extra:
         raise _err(path, f"maneuver.{extra[0]}", "unknown key")
     for key in ("velocity", "altitude", "omega", "zeta", "t_final"):
         if not values[key] > 0:
             raise _err(path, f"maneuver.{key}", "must be positive")
+    sim = data.get("simulation", {})
+    if not isinstance(sim, dict):
+        raise _err(path, "[simulation]", "not a table")
+    extra = sorted(set(sim) - set(_SIMULATION))
+    if extra:
+        raise _err(path, f"simulation.{extra[0]}", f"unknown key (expected {list(_SIMULATION)})")
+    if "sample_time" in sim:
+        values["sample_time"] = _number(path, "simulation.sample_time", sim["sample_time"])
+        if not values["sample_time"] > 0:
+            raise _err(path, "simulation.sample_time", "must be positive")
+    if "record_every" in sim:
+        every = sim["record_every"]
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise _err(path, "simulation.record_every", "must be a positive integer")
+        values["record_every"] = every
     unc = data.get("uncertainty", {})
     if not isinstance(unc, dict):
         raise _err(path, "[uncertainty]", "not a table")
@@ -242,6 +337,8 @@ def load_scenario(source: str | Path) -> Scenario:
             for k in ("t_fault", "effectiveness", "bias", "duration")
             if k in f
         }
+        if "location" in f:
+            fields["location"] = f["location"]
         try:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:

@@ -1,8 +1,9 @@
 """The seed study (Wang et al. 2013, Section 4) and the sample-time study: computation only.
 
-A :class:`SeedCase` is one closed-loop run described as data; :func:`run_case` trims, builds
-the adaptive finite-time SMC from the design file, runs the sampled-data engine and checks
-the paper's claims (seed-reading-notes.md point 13) with stated criteria. Presentation lives
+A :class:`StudyCase` is one closed-loop run: a scenario (the experiment, shipped as data:
+``seed-fault`` and ``seed-fault-rigid``) and a controller from the registry.
+:func:`run_case` trims, builds the controller, runs the sampled-data engine and checks the
+paper's claims (seed-reading-notes.md point 13) with stated criteria. Presentation lives
 in :mod:`fahvctl.studies.plots` and :mod:`fahvctl.studies.report`.
 """
 
@@ -12,23 +13,25 @@ import dataclasses
 import math
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from types import MappingProxyType
 
 import numpy as np
 
-from fahvctl.designs.smc import smc_controller
+from fahvctl.designs.registry import create
 from fahvctl.designs.smc_design import Design, load_design
-from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.model.parameters import VehicleParameters
 from fahvctl.model.trim import TrimPoint, trim
-from fahvctl.sim.actuators import Actuator, Fault, healthy_actuator
 from fahvctl.sim.engine import simulate
 from fahvctl.sim.metrics import summarize
-from fahvctl.sim.references import prefilter_reference, smooth_prefilter_reference
+from fahvctl.sim.pickling import reduce_frozen
 from fahvctl.sim.results import SimulationResult
+from fahvctl.studies.scenarios import PREFILTERS, Scenario, load_scenario
 
 __all__ = [
     "PREFILTERS",
-    "SeedCase",
+    "StudyCase",
+    "seed_case",
     "Claim",
     "CaseResult",
     "run_case",
@@ -40,82 +43,143 @@ __all__ = [
     "model_tag",
 ]
 
-PREFILTERS = ("second-order", "fifth-order")
-"""Reference generators: the seed's filter, or the smoother fifth-order option."""
-
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class SeedCase:
-    """One run of the seed manoeuvre, as data.
+class StudyCase:
+    """One run of a study: a scenario (the experiment, as data) and a controller to fly in it.
 
     Attributes
     ----------
     label : str
         Short name (file names, legends).
-    model : str
-        Truth-model parameter set (name or path).
+    scenario : Scenario
+        The experiment: truth model, flight condition, manoeuvre, prefilter, faults, horizon
+        and sampling (:mod:`fahvctl.studies.scenarios`).
+    controller : str
+        Registry name or ``module:function`` spec (:mod:`fahvctl.designs.registry`).
     design : str
-        SMC design file (name or path).
-    velocity, altitude : float
-        Trim [ft/s], [ft] (seed: 7710, 85,000).
-    delta_velocity, delta_altitude : float
-        Step commands [ft/s], [ft] (seed: +100, +1000).
-    t_fault : float
-        Fault time [s] (seed: 100).
-    effectiveness : tuple of float
-        E for (Phi_c, delta_e) after the fault (seed: 0.7, 0.7); 1 means healthy.
-    fault_location : str
-        ``"actuator"`` (default, physical) or ``"virtual_input"`` (the seed's eq. 14).
-    t_final : float
-        Horizon [s].
-    sample_time : float
-        Controller period [s].
-    record_every : int
-        Decimation of the recorded samples (default 1: every sample, so the chattering index
-        sees every change of the held inputs; decimating would hide chattering).
-    prefilter : str
-        One of :data:`PREFILTERS`.
-    chain_offset : str
-        ``"none"`` (the paper's law) or ``"trim"`` (calibrated chain, see
-        :mod:`fahvctl.designs.smc_law`).
-    s_regularization : float or None
-        Override of the design's epsilon in ``s/(||s|| + epsilon)``.
-    adapt : bool
-        False freezes the adaptation (ablation).
+        The controller's design file (name or path).
+    options : Mapping
+        The controller's options (for the seed's SMC: ``chain_offset``, ``s_regularization``,
+        ``adapt``).
+
+    The read-only properties below describe the case for the report and figures; they are the
+    scenario's values (or the controller's options), never a second copy.
     """
 
     label: str
-    model: str = "flexible"
+    scenario: Scenario
+    controller: str = "afts-smc"
     design: str = "wang2013"
-    velocity: float = 7710.0
-    altitude: float = 85000.0
-    delta_velocity: float = 100.0
-    delta_altitude: float = 1000.0
-    t_fault: float = 100.0
-    effectiveness: tuple[float, float] = (0.7, 0.7)
-    fault_location: str = "actuator"
-    t_final: float = 200.0
-    sample_time: float = 1e-3
-    record_every: int = 1
-    prefilter: str = "second-order"
-    chain_offset: str = "none"
-    s_regularization: float | None = None
-    adapt: bool = True
+    options: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
 
     def __post_init__(self):
-        if self.prefilter not in PREFILTERS:
-            raise ValueError(f"prefilter must be one of {PREFILTERS}, not {self.prefilter!r}")
-        if not self.t_final > 0 or not self.sample_time > 0:
-            raise ValueError("t_final and sample_time must be positive")
+        object.__setattr__(self, "options", MappingProxyType(dict(self.options)))
 
-    def as_dict(self) -> dict:
-        """JSON-ready description."""
-        return dataclasses.asdict(self)
+    def __reduce__(self):
+        return reduce_frozen(self)
+
+    # --- the scenario's values ----------------------------------------------------------
+    model = property(lambda self: self.scenario.model, doc="Truth-model parameter set.")
+    velocity = property(lambda self: self.scenario.velocity, doc="Trim airspeed [ft/s].")
+    altitude = property(lambda self: self.scenario.altitude, doc="Trim altitude [ft].")
+    delta_velocity = property(lambda self: self.scenario.delta_velocity, doc="[ft/s]")
+    delta_altitude = property(lambda self: self.scenario.delta_altitude, doc="[ft]")
+    t_final = property(lambda self: self.scenario.t_final, doc="Horizon [s].")
+    sample_time = property(lambda self: self.scenario.sample_time, doc="Control period [s].")
+    record_every = property(lambda self: self.scenario.record_every, doc="Decimation.")
+    prefilter = property(lambda self: self.scenario.prefilter, doc="Reference generator.")
+    effectiveness = property(lambda self: self.scenario.effectiveness, doc="E per channel.")
+    fault_location = property(lambda self: self.scenario.fault_location, doc="Fault location.")
+
+    @property
+    def t_fault(self) -> float:
+        """Earliest fault onset [s] (inf without a fault)."""
+        t = self.scenario.t_fault
+        return math.inf if t is None else t
 
     @property
     def true_effectiveness(self) -> float:
-        """E_min of the fault (1 when healthy)."""
-        return float(min(self.effectiveness))
+        """E_min of the loss-of-effectiveness faults (1 when healthy)."""
+        e = self.scenario.true_effectiveness
+        return 1.0 if e is None else float(e)
+
+    # --- the controller's options -------------------------------------------------------
+    chain_offset = property(lambda self: self.options.get("chain_offset", "none"))
+    s_regularization = property(lambda self: self.options.get("s_regularization"))
+    adapt = property(lambda self: self.options.get("adapt", True))
+
+    def as_dict(self) -> dict:
+        """JSON-ready description."""
+        return {
+            "label": self.label,
+            "controller": self.controller,
+            "design": self.design,
+            "options": dict(self.options),
+            "scenario": self.scenario.as_dict(),
+        }
+
+
+def seed_case(
+    label: str,
+    *,
+    model: str = "flexible",
+    design: str = "wang2013",
+    chain_offset: str = "none",
+    s_regularization: float | None = None,
+    adapt: bool = True,
+    t_final: float | None = None,
+    sample_time: float | None = None,
+    prefilter: str | None = None,
+    fault_location: str | None = None,
+) -> StudyCase:
+    """A run of the seed's SMC in the seed scenario (``seed-fault``), with changes.
+
+    Parameters
+    ----------
+    label : str
+        Case name.
+    model : str, optional
+        Truth model; ``"parker2007-rigid"`` takes the shipped ``seed-fault-rigid`` scenario,
+        any other name or path the ``seed-fault`` scenario with that model.
+    design : str, optional
+        SMC design file.
+    chain_offset, s_regularization, adapt : optional
+        The SMC's options (:func:`fahvctl.designs.smc.smc_controller`).
+    t_final, sample_time : float, optional
+        Overrides of the scenario's horizon and control period [s].
+    prefilter, fault_location : str, optional
+        Overrides of the scenario's prefilter and fault location.
+
+    Returns
+    -------
+    StudyCase
+
+    Examples
+    --------
+    >>> case = seed_case("flex", t_final=10.0)
+    >>> case.scenario.name, case.t_final, case.true_effectiveness
+    ('seed-fault', 10.0, 0.7)
+    """
+    base = "seed-fault-rigid" if model == "parker2007-rigid" else "seed-fault"
+    scenario = load_scenario(base)
+    changes = {"model": model}
+    for key, value in (
+        ("t_final", t_final),
+        ("sample_time", sample_time),
+        ("prefilter", prefilter),
+    ):
+        if value is not None:
+            changes[key] = value
+    scenario = dataclasses.replace(scenario, **changes)
+    if fault_location is not None:
+        scenario = scenario.with_fault_location(fault_location)
+    options = {"chain_offset": chain_offset, "adapt": adapt}
+    if s_regularization is not None:
+        options["s_regularization"] = float(s_regularization)
+    return StudyCase(
+        label=label, scenario=scenario, controller="afts-smc", design=design, options=options
+    )
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -136,7 +200,7 @@ class Claim:
 class CaseResult:
     """A finished case: the run, its metrics and the checked claims."""
 
-    case: SeedCase
+    case: StudyCase
     params: VehicleParameters
     design: Design
     trim_point: TrimPoint
@@ -159,32 +223,8 @@ class CaseResult:
         }
 
 
-def _actuator(case: SeedCase, params: VehicleParameters) -> Actuator:
-    base = healthy_actuator(params)
-    channels = []
-    for channel, e in zip(base.channels, case.effectiveness, strict=True):
-        if e == 1.0:
-            channels.append(channel)
-            continue
-        fault = Fault(
-            kind="loss_of_effectiveness",
-            t_fault=case.t_fault,
-            effectiveness=float(e),
-            location=case.fault_location,
-        )
-        channels.append(dataclasses.replace(channel, fault=fault))
-    return Actuator(Phi_c=channels[0], delta_e=channels[1])
-
-
-def _reference(case: SeedCase, tp: TrimPoint):
-    kwargs = {"delta_velocity": case.delta_velocity, "delta_altitude": case.delta_altitude}
-    if case.prefilter == "second-order":
-        return prefilter_reference(tp.velocity, tp.altitude, **kwargs)
-    return smooth_prefilter_reference(tp.velocity, tp.altitude, **kwargs)
-
-
-def run_case(case: SeedCase) -> CaseResult:
-    """Trim, build the SMC, simulate and check the claims for one case.
+def run_case(case: StudyCase) -> CaseResult:
+    """Trim, build the controller from the registry, simulate and check the claims.
 
     Raises
     ------
@@ -193,28 +233,23 @@ def run_case(case: SeedCase) -> CaseResult:
     """
     from fahvctl.errors import ResultFailure
 
-    params = load_parameters(case.model)
+    scenario = case.scenario
+    params = scenario.truth_parameters()
     design = load_design(case.design)
-    tp = trim(case.velocity, case.altitude, 0.0, params)
+    tp = trim(scenario.velocity, scenario.altitude, 0.0, params)
     if not tp.success:
         raise ResultFailure(f"case {case.label}: {tp.message}")
-    ctrl = smc_controller(
-        design,
-        tp,
-        s_regularization=case.s_regularization,
-        adapt=case.adapt,
-        chain_offset=case.chain_offset,
-    )
+    ctrl = create(case.controller, tp, design=design, **case.options)
     t0 = time.perf_counter()
     res = simulate(
         params,
         ctrl,
-        _reference(case, tp),
+        scenario.reference(),
         x0=tp,
-        t_final=case.t_final,
-        sample_time=case.sample_time,
-        actuator=_actuator(case, params),
-        record_every=case.record_every,
+        t_final=scenario.t_final,
+        sample_time=scenario.sample_time,
+        actuator=scenario.actuator(params),
+        record_every=scenario.record_every,
     )
     wall = time.perf_counter() - t0
     faulty = case.true_effectiveness < 1.0
@@ -248,14 +283,14 @@ def _window(res: SimulationResult, t_from: float):
     return np.asarray(res.time) >= t_from
 
 
-def check_claims(res: SimulationResult, case: SeedCase, tp: TrimPoint) -> tuple[Claim, ...]:
+def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple[Claim, ...]:
     """Check the paper's claims on one run, each with its criterion and the evidence.
 
     Parameters
     ----------
     res : SimulationResult
         The run.
-    case : SeedCase
+    case : StudyCase
         Its configuration (commands, fault time).
     tp : TrimPoint
         The initial trim.
@@ -366,13 +401,13 @@ def check_claims(res: SimulationResult, case: SeedCase, tp: TrimPoint) -> tuple[
     return tuple(claims)
 
 
-def _progress(i: int, n: int, case: SeedCase, seconds: float, result) -> None:
+def _progress(i: int, n: int, case: StudyCase, seconds: float, result) -> None:
     status = "ok" if result.success else f"STOPPED: {result.message}"
     print(f"[{i}/{n}] {case.label}: {seconds:.2f} s wall, {status}", file=sys.stderr)
 
 
 def run_cases(
-    cases: Sequence[SeedCase], *, progress: Callable | None = _progress
+    cases: Sequence[StudyCase], *, progress: Callable | None = _progress
 ) -> list[CaseResult]:
     """Run cases in order, reporting progress; a diverging run is kept, never raised."""
     out = []
@@ -393,9 +428,10 @@ def seed_cases(
     prefilter: str = "second-order",
     fault_location: str = "actuator",
     other_model: str | None = "parker2007-rigid",
-) -> list[SeedCase]:
+) -> list[StudyCase]:
     """The seed study's cases: the paper's law on the chosen model (first, the headline),
-    the calibrated-chain variant, and both again on the other model."""
+    the calibrated-chain variant, and both again on the other model (the scenarios
+    :data:`~fahvctl.studies.scenarios.SEED_SCENARIOS`)."""
     common = {
         "design": design,
         "t_final": t_final,
@@ -407,27 +443,30 @@ def seed_cases(
     cases = []
     for m in models:
         tag = model_tag(m)
-        cases.append(SeedCase(label=f"{tag}-paper", model=m, chain_offset="none", **common))
-        cases.append(SeedCase(label=f"{tag}-calibrated", model=m, chain_offset="trim", **common))
+        cases.append(seed_case(f"{tag}-paper", model=m, chain_offset="none", **common))
+        cases.append(seed_case(f"{tag}-calibrated", model=m, chain_offset="trim", **common))
     return cases
 
 
-def regularization_cases(base: SeedCase, values=(1e-3, 0.1, 1.0, 3.0, 10.0, 30.0)):
+def regularization_cases(base: StudyCase, values=(1e-3, 0.1, 1.0, 3.0, 10.0, 30.0)):
     """Variants of ``base`` over the s/||s|| regularization epsilon."""
     return [
-        dataclasses.replace(base, label=f"{base.label}-eps{v:g}", s_regularization=float(v))
+        dataclasses.replace(
+            base,
+            label=f"{base.label}-eps{v:g}",
+            options={**base.options, "s_regularization": float(v)},
+        )
         for v in values
     ]
 
 
-def sample_time_cases(base: SeedCase, sample_times=(4e-3, 2e-3, 1e-3, 5e-4)):
-    """Variants of ``base`` over the controller sample time [s]."""
+def sample_time_cases(base: StudyCase, sample_times=(4e-3, 2e-3, 1e-3, 5e-4)):
+    """Variants of ``base`` over the controller sample time [s] (every sample recorded)."""
     return [
         dataclasses.replace(
             base,
             label=f"{base.label}-T{1e3 * T:g}ms",
-            sample_time=float(T),
-            record_every=1,
+            scenario=dataclasses.replace(base.scenario, sample_time=float(T), record_every=1),
         )
         for T in sample_times
     ]

@@ -15,6 +15,7 @@ NOTEBOOKS = [
     "notebooks/02-gain-selection.ipynb",
     "notebooks/03-seed-reproduction.ipynb",
     "notebooks/04-comparative-study.ipynb",
+    "notebooks/05-write-a-controller.ipynb",
 ]
 TIMEOUT_S = 300
 
@@ -23,6 +24,11 @@ EXPECTED_TEXT = {
     "notebooks/01-model-trim-linearization.ipynb": ["45 of 45 points trimmed", "UNSTABLE"],
     # the counter-example of the reading notes must show up as a failed monic test
     "notebooks/02-gain-selection.ipynb": ["while the monic test FAILS", "=> all checks pass"],
+    # the plain-Python PID flies the whole run, and the compiled one reproduces it exactly
+    "notebooks/05-write-a-controller.ipynb": [
+        "plain Python: completed at t = 200 s",
+        "identical to the plain-Python run: True",
+    ],
 }
 """Optional strings the executed notebook's text output must contain."""
 

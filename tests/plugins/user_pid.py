@@ -1,8 +1,10 @@
 """A user's controller in a file outside fahvctl: a PID on V and h with pitch damping.
 
 Loaded as ``user_pid:create`` (plain Python, run by the engine's Python-level loop) or
-``user_pid:create_compiled`` (the same update compiled with numba). The gains place every
-closed-loop pole of the flexible set's linearization at 7710 ft/s, 85 kft left of -0.29 1/s.
+``user_pid:create_compiled`` (the same update compiled with numba). The gains stabilize the
+flexible set's linearization at 7710 ft/s, 85 kft, healthy and with E = 0.7; they were then
+picked by a random search on the nonlinear seed run (fault included), so they are tuned to
+that one scenario: an example of the contract, not a design.
 """
 
 import math
@@ -14,13 +16,13 @@ from fahvctl.sim.controllers import Controller, controller_function
 from fahvctl.sim.signals import OUT_DELTA_E_CMD, OUT_PHI_C_CMD, R_H_D, R_H_D_DOT, R_V_D
 
 GAINS = {
-    "kp_V": 0.045,  # 1/(ft/s)
-    "ki_V": 0.013,  # 1/(ft)
-    "kp_h": -5.5e-4,  # rad/ft
-    "ki_h": -1.2e-4,  # rad/(ft s)
-    "kd_h": -1.1e-3,  # rad/(ft/s)
-    "k_Q": -0.04,  # rad/(rad/s)
-    "k_alpha": -2.4,  # rad/rad
+    "kp_V": 0.075,  # 1/(ft/s)
+    "ki_V": 0.0061,  # 1/ft
+    "kp_h": -8.4e-4,  # rad/ft
+    "ki_h": -5.0e-5,  # rad/(ft s)
+    "kd_h": -3.6e-3,  # rad/(ft/s)
+    "k_Q": -0.049,  # rad/(rad/s)
+    "k_alpha": -7.6,  # rad/rad
 }
 
 

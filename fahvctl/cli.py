@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "trim",
     "linearize",
     "validate",
+    "designs",
     "simulate",
     "study",
     "compare",

@@ -27,7 +27,7 @@ import numpy as np
 
 from fahvctl.errors import InputError
 from fahvctl.sim.metrics import summarize
-from fahvctl.studies.scenarios import Scenario, builtin_scenarios, load_scenario
+from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, Scenario, load_scenario
 
 __all__ = [
     "SCORE_SCALES",
@@ -227,7 +227,7 @@ def select(
     _check_names("controllers", controllers)
     scen = [
         s if isinstance(s, Scenario) else load_scenario(s)
-        for s in (builtin_scenarios() if scenarios is None else scenarios)
+        for s in (COMPARISON_SCENARIOS if scenarios is None else scenarios)
     ]
     _check_names("scenarios", [s.name for s in scen])
     from fahvctl.designs.registry import resolve

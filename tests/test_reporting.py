@@ -19,14 +19,14 @@ from fahvctl.studies import seed as study
 def diverged():
     # the paper's law on the rigid set leaves the fits' alpha range at ~3.4 s (see
     # test_study.test_diverging_case_is_reported_not_raised), its commands reaching ~1e6
-    cr = study.run_case(study.SeedCase(label="rigid", model="parker2007-rigid", t_final=30.0))
+    cr = study.run_case(study.seed_case("rigid", model="parker2007-rigid", t_final=30.0))
     assert not cr.result.success
     return cr
 
 
 @pytest.fixture(scope="module")
 def completed():
-    cr = study.run_case(study.SeedCase(label="flex", model="flexible", t_final=5.0))
+    cr = study.run_case(study.seed_case("flex", model="flexible", t_final=5.0))
     assert cr.result.success
     return cr
 

@@ -81,6 +81,11 @@ def test_named_constants_index_what_they_name():
     for i, name in enumerate(physics.STATE_NAMES):
         assert getattr(model_signals, "X_" + name.upper()) == i
     assert (model_signals.U_PHI_C, model_signals.U_DELTA_E) == (0, 1)
+    from fahvctl.model._iolin_generated import OUTPUT_NAMES as CHAIN
+
+    assert len(CHAIN) == model_signals.N_CHAIN
+    for i, name in enumerate(CHAIN):
+        assert getattr(model_signals, "C_" + name.upper()) == i
     for i, name in enumerate(sim_signals.REFERENCE_NAMES):
         assert getattr(sim_signals, "R_" + name.upper()) == i
     assert len(sim_signals.REFERENCE_NAMES) == sim_signals.N_REFERENCES

@@ -31,6 +31,24 @@ from numba import njit
 
 from fahvctl.model._iolin_generated import OUTPUT_NAMES, io_chain_into
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model.signals import (
+    C_B11,
+    C_B12,
+    C_B21,
+    C_B22,
+    C_F_H,
+    C_F_V,
+    C_H_DDDOT,
+    C_V_DOT,
+    N_CHAIN,
+    X_ALPHA,
+    X_GAMMA,
+    X_H,
+    X_PHI,
+    X_PHI_DOT,
+    X_Q,
+    X_V,
+)
 
 __all__ = [
     "OUTPUT_NAMES",
@@ -74,15 +92,15 @@ def io_chain(x, p):
     :func:`io_chain_into` writes the same 11 numbers (:data:`OUTPUT_NAMES`) into a
     preallocated array, for use inside a numba loop without allocation.
     """
-    out = np.empty(11)
+    out = np.empty(N_CHAIN)
     io_chain_into(x, p, out)
-    chain = out[0:5].copy()
-    fvec = out[5:7].copy()
+    chain = out[C_V_DOT : C_H_DDDOT + 1].copy()
+    fvec = out[C_F_V : C_F_H + 1].copy()
     B = np.empty((2, 2))
-    B[0, 0] = out[7]
-    B[0, 1] = out[8]
-    B[1, 0] = out[9]
-    B[1, 1] = out[10]
+    B[0, 0] = out[C_B11]
+    B[0, 1] = out[C_B12]
+    B[1, 0] = out[C_B21]
+    B[1, 1] = out[C_B22]
     return chain, fvec, B
 
 
@@ -221,22 +239,22 @@ class InputMatrixMap:
 @njit(**_JIT)
 def _grid_b(vs, hs, alphas, gamma, Q, Phi, Phi_dot, p, out_b):
     x = np.zeros(13)
-    buf = np.empty(11)
-    x[1] = gamma
-    x[4] = Q
-    x[11] = Phi
-    x[12] = Phi_dot
+    buf = np.empty(N_CHAIN)
+    x[X_GAMMA] = gamma
+    x[X_Q] = Q
+    x[X_PHI] = Phi
+    x[X_PHI_DOT] = Phi_dot
     for i in range(vs.size):
         for j in range(hs.size):
             for k in range(alphas.size):
-                x[0] = vs[i]
-                x[2] = hs[j]
-                x[3] = alphas[k]
+                x[X_V] = vs[i]
+                x[X_H] = hs[j]
+                x[X_ALPHA] = alphas[k]
                 io_chain_into(x, p, buf)
-                out_b[i, j, k, 0, 0] = buf[7]
-                out_b[i, j, k, 0, 1] = buf[8]
-                out_b[i, j, k, 1, 0] = buf[9]
-                out_b[i, j, k, 1, 1] = buf[10]
+                out_b[i, j, k, 0, 0] = buf[C_B11]
+                out_b[i, j, k, 0, 1] = buf[C_B12]
+                out_b[i, j, k, 1, 0] = buf[C_B21]
+                out_b[i, j, k, 1, 1] = buf[C_B22]
 
 
 def input_matrix_map(

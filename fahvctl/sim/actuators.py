@@ -58,6 +58,7 @@ __all__ = [
     "actuator_system",
 ]
 
+from fahvctl.model.signals import C_B11, C_B12, C_B21, C_B22, N_CHAIN  # noqa: E402
 from fahvctl.sim.signals import (  # noqa: E402 - kept beside the table layout it codes
     FAULT_BIAS,
     FAULT_FLOAT,
@@ -398,9 +399,9 @@ def apply_virtual_fault(table, t, x, p, u):
         return
     if e[0] == 1.0 and e[1] == 1.0:
         return
-    chain = np.empty(11)
+    chain = np.empty(N_CHAIN)
     io_chain_into(x, p, chain)
-    b11, b12, b21, b22 = chain[7], chain[8], chain[9], chain[10]
+    b11, b12, b21, b22 = chain[C_B11], chain[C_B12], chain[C_B21], chain[C_B22]
     U1 = e[0] * (b11 * u[0] + b12 * u[1])
     U2 = e[1] * (b21 * u[0] + b22 * u[1])
     det = b11 * b22 - b12 * b21

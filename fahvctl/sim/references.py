@@ -26,7 +26,19 @@ import numpy as np
 from numba import njit, types
 
 from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
-from fahvctl.sim.signals import REFERENCE_NAMES
+from fahvctl.sim.signals import (
+    N_REFERENCES,
+    R_H_D,
+    R_H_D_DDDDOT,
+    R_H_D_DDDOT,
+    R_H_D_DDOT,
+    R_H_D_DOT,
+    R_V_D,
+    R_V_D_DDDOT,
+    R_V_D_DDOT,
+    R_V_D_DOT,
+    REFERENCE_NAMES,
+)
 
 if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
     import control as ct
@@ -184,16 +196,16 @@ def _prefilter_output_py(t, w, p):
     c = 2.0 * zf * wf
     vc = p[0] if t >= p[4] else p[5]
     hc = p[1] if t >= p[4] else p[6]
-    r = np.empty(9)
-    r[0] = w[0]
-    r[1] = w[1]
-    r[2] = w2 * (vc - w[0]) - c * w[1]
-    r[3] = -w2 * r[1] - c * r[2]
-    r[4] = w[2]
-    r[5] = w[3]
-    r[6] = w2 * (hc - w[2]) - c * w[3]
-    r[7] = -w2 * r[5] - c * r[6]
-    r[8] = -w2 * r[6] - c * r[7]
+    r = np.empty(N_REFERENCES)
+    r[R_V_D] = w[0]
+    r[R_V_D_DOT] = w[1]
+    r[R_V_D_DDOT] = w2 * (vc - w[0]) - c * w[1]
+    r[R_V_D_DDDOT] = -w2 * r[R_V_D_DOT] - c * r[R_V_D_DDOT]
+    r[R_H_D] = w[2]
+    r[R_H_D_DOT] = w[3]
+    r[R_H_D_DDOT] = w2 * (hc - w[2]) - c * w[3]
+    r[R_H_D_DDDOT] = -w2 * r[R_H_D_DOT] - c * r[R_H_D_DDOT]
+    r[R_H_D_DDDDOT] = -w2 * r[R_H_D_DDOT] - c * r[R_H_D_DDDOT]
     return r
 
 

@@ -149,8 +149,14 @@ def evaluate(x, params: VehicleParameters | str | None = None) -> IOChain:
     >>> from fahvctl.model.trim import trim
     >>> tp = trim(7846.4, 85000.0, params="parker2007-rigid")
     >>> io = evaluate(tp.states, tp.params)
-    >>> abs(io.V_dot) < 1e-6, io.B.shape
+    >>> abs(io.h_dot) < 1e-9, io.B.shape
     (True, (2, 2))
+
+    The chain is the design model's, which has no elevator drag, so at the full model's trim
+    it sees the vehicle accelerate:
+
+    >>> io.V_dot > 1.0
+    True
     """
     p = resolve_parameters(params)
     xs = np.ascontiguousarray(x, dtype=float)

@@ -1,4 +1,4 @@
-"""Homogeneity exponents of the sliding surfaces (seed eq. 13; reading notes point 4).
+"""Homogeneity exponents of the sliding surfaces (seed eq. 13; docs/seed-errata.md s4).
 
 For a chain of order n (velocity n = 3, altitude n = 4) with a_(n+1) = 1,
 

@@ -1,4 +1,4 @@
-"""Hurwitz tests for the sliding-surface gains (seed eqs. 11-12; reading notes point 3).
+"""Hurwitz tests for the sliding-surface gains (seed eqs. 11-12; docs/seed-errata.md s3.1).
 
 On the sliding surface s = 0 the error dynamics are e_V''' = -G_V and e_h'''' = -G_h. Their
 linear part (all exponents 1) has the characteristic polynomials
@@ -184,7 +184,7 @@ def hurwitz_checks(
         value=bool(holds),
         requirement=(
             f"informational, not required: the paper's printed condition {printed_poly} "
-            "Hurwitz (insufficient; reading notes point 3)"
+            "Hurwitz (insufficient; docs/seed-errata.md s3.1)"
         ),
         message=(
             f"paper's printed condition {printed_poly} "

@@ -8,7 +8,7 @@ the same two compiled functions. Two ablations come from the same law by flags:
 - ``adapt=False`` freezes theta_hat and v_hat at their initial values;
 - ``robust=False`` drops the discontinuous ``(sigma_hat + v_hat) s/||s||`` term.
 
-The law linearizes the *design model* of the parameter set it is given (fahv-model.md s4),
+The law linearizes the *design model* of the parameter set it is given (docs/model.md s4),
 so a truth model that differs (elastic coupling, elevator drag) is exactly the paper's
 Delta F.
 """

@@ -1,12 +1,12 @@
 """The adaptive finite-time fault-tolerant sliding-mode law (Wang et al. 2013, eqs. 11-18, 40).
 
 Written as compiled scalar code over flat arrays so the fast engine and the python-control
-wrapper run the same arithmetic. As corrected in the reading notes (seed-reading-notes.md):
+wrapper run the same arithmetic. As corrected in docs/seed-errata.md (s2, s5):
 
-- sliding surfaces with integral states (point 2):
+- sliding surfaces with integral states (s2):
   ``s_V = e_V'' + z_V``, ``z_V' = G_V = l1V sig^a1V(e_V) + l2V sig^a2V(e_V') + l3V sig^a3V(e_V'')``
   and ``s_h = e_h''' + z_h``, ``z_h' = G_h`` with four terms;
-- ``U = -F - G - k o sig^tau(s) - (sigma_hat + v_hat) s / (||s|| + epsilon)`` (point 5), with
+- ``U = -F - G - k o sig^tau(s) - (sigma_hat + v_hat) s / (||s|| + epsilon)`` (s5), with
   ``F = (f_V - V_d''', f_h - h_d'''')``, ``sigma_hat = (theta_hat - 1) psi`` and
   ``psi = ||F|| + ||G|| + ||k o sig^tau(s)|| + v_hat``;
 - ``theta_hat' = p0 (-eps0 theta_hat + psi ||s||)``, ``v_hat' = p1 (-eps1 v_hat + ||s||)``;

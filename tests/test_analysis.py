@@ -54,7 +54,7 @@ def test_table1_gains_are_monic_hurwitz():
 
 
 def test_printed_condition_holds_but_monic_fails():
-    """Reading notes point 3: l1V = 100, l2V = l3V = 1."""
+    """docs/seed-errata.md s3.1: l1V = 100, l2V = l3V = 1."""
     monic, printed = hurwitz_checks((100, 1, 1), chain="velocity", keys=V_KEYS)
     assert not monic.passed
     assert printed.passed and printed.value is True  # informational, holds

@@ -1,7 +1,7 @@
 """Input-output linearization: generated code, derivative chains, input matrix, Assumption 2.
 
 Oracles: (1) fourth-order finite differences of the chain along a tightly integrated
-design-model trajectory; (2) the closed forms of B in fahv-model.md section 4, restated here
+design-model trajectory; (2) the closed forms of B in docs/model.md s4.3, restated here
 independently of the generated code; (3) the Taylor expansion of two trajectories that start
 from the same state with different constant inputs (relative degrees).
 """
@@ -186,7 +186,7 @@ def test_relative_degrees_from_step_inputs(design_trim):
 
 
 def _closed_form_B(x, params):
-    """fahv-model.md section 4, written out independently of the generated code."""
+    """docs/model.md s4.3, written out independently of the generated code."""
     V, gamma, h, alpha, Phi = x[0], x[1], x[2], x[3], x[11]
     g = params.__getitem__
     rho = g("rho0") * math.exp(-(h - g("h0")) / g("scale_height"))

@@ -38,7 +38,7 @@ def test_agrees_with_ct_linearize(flexible):
     tp = trim(7846.4, 85000.0, 0.0, flexible)
     ours = linearize(plant_system(flexible), tp).system
     theirs = ct.linearize(plant_system(flexible), tp.operating_point())
-    # ct uses forward differences with an absolute step 1e-6 (G10): O(1e-6) relative error
+    # ct: forward differences, absolute step 1e-6 (docs/python-control.md s7): O(1e-6) rel. error
     # on entries of order one; 1e-4 of each matrix's largest entry bounds it.
     for a, b in ((ours.A, theirs.A), (ours.B, theirs.B), (ours.C, theirs.C)):
         assert np.max(np.abs(a - b)) < 1e-4 * np.max(np.abs(a))
@@ -57,7 +57,7 @@ def test_modal_classification(rigid, flexible):
         for m in lm.modes:
             if m.classification.startswith("elastic"):
                 i = int(m.classification[-1])
-                # Modal poles stay near omega_i with zeta near 0.02 (fahv-model.md s3).
+                # Modal poles stay near omega_i with zeta near 0.02 (docs/model.md s3.4).
                 assert m.frequency == pytest.approx(p[f"omega_{i}"], rel=0.02)
                 assert m.damping == pytest.approx(0.02, abs=0.005)
 

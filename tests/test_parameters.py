@@ -42,7 +42,7 @@ def test_every_coefficient_has_provenance(flexible):
             assert entry["status"] in STATUSES, name
             assert entry["source"].strip(), name
             assert entry["units"] is not None, name
-    # Everything not publicly available is marked illustrative (fahv-model.md s3).
+    # Everything not publicly available is marked illustrative (docs/model.md s3.4).
     for section in ("canard", "coupling"):
         assert all(e["status"] == "illustrative" for e in doc[section].values())
 
@@ -55,7 +55,7 @@ def test_flexible_rigid_coefficients_identical_to_parker(rigid, flexible):
 
 
 def test_flexible_canard_cancels_elevator_lift(flexible):
-    # k_ec = -C_L^de / C_L^dc (fahv-model.md s1) to the 5 digits written in the file.
+    # k_ec = -C_L^de / C_L^dc (docs/model.md s2.4) to the 5 digits written in the file.
     assert flexible["k_ec"] == pytest.approx(-flexible["CL_de"] / flexible["CL_dc"], rel=1e-5)
 
 

@@ -33,7 +33,7 @@ def test_wrapper_equals_physics(flexible):
 
 
 def test_outputs_finite_at_zero_input(flexible):
-    # python-control evaluates outputs with zero inputs while resolving interconnections (G2).
+    # python-control feeds zero inputs to outputs in interconnections (docs/python-control.md s4).
     sys = plant_system(flexible)
     tp = trim(7846.4, 85000.0, 0.0, flexible)
     assert np.all(np.isfinite(sys.output(0.0, tp.states, np.zeros(2))))

@@ -131,7 +131,7 @@ def test_closed_loop_system_is_named_and_total(tp, lqr, maneuver):
     csys = controller_system(lqr)
     assert csys.input_labels == list(physics.STATE_NAMES) + list(REFERENCE_NAMES)
     # python-control evaluates outputs at zero input while resolving interconnections
-    # (python-control-notes G2): the contract requires finite outputs there.
+    # (docs/python-control.md s4): the contract requires finite outputs there.
     assert np.all(np.isfinite(csys.output(0.0, np.zeros(2), np.zeros(csys.ninputs))))
     rsys = reference_system(maneuver)
     # Oracle: the prefilter's own equation at rest, V_d'' = omega^2 dV = 0.36 ft/s^2.

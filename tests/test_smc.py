@@ -26,7 +26,7 @@ def sig(x, a):
 
 
 def by_hand(design, vehicle, z, y, r, eps):
-    """The law of seed-reading-notes point 5, restated with numpy (the oracle)."""
+    """The law of docs/seed-errata.md s5, restated with numpy (the oracle)."""
     chain, f, B = io_chain(y, vehicle.design_model().vector)
     e = [y[0] - r[0], chain[0] - r[1], chain[1] - r[2]]
     eh = [y[2] - r[4], chain[2] - r[5], chain[3] - r[6], chain[4] - r[7]]

@@ -28,7 +28,7 @@ def test_envelope_converges_from_default_guess(name, mach, altitude, rigid, flex
 
 
 def test_quoted_trim_is_a_sanity_band_only(rigid):
-    # fahv-model.md s2: the often quoted trim (alpha 1.5153 deg, delta_e 11.4635 deg,
+    # docs/model.md s3.5: the often quoted trim (alpha 1.5153 deg, delta_e 11.4635 deg,
     # Phi 0.2514 at 7702.0808 ft/s) is not an exact equilibrium; within about 10 %.
     tp = trim(7702.0808, 85000.0, 0.0, rigid)
     assert math.degrees(tp.alpha) == pytest.approx(1.5153, rel=0.10)

@@ -1,7 +1,7 @@
 """Input-output linearization of the FAHV design model (the seed's eqs. 2, 3 and 8).
 
 On the design model (no elastic terms in the forces, no elevator or canard in lift and drag;
-fahv-model.md section 4), with the second-order engine model,
+docs/model.md s4), with the second-order engine model,
 
 - ``V''' = f_V + b11 Phi_c + b12 delta_e``,
 - ``h'''' = f_h + b21 Phi_c + b22 delta_e``,

@@ -3,7 +3,7 @@
 The Jacobians are central differences of the compiled physics with per-variable scaled
 steps (each step is ``1e-6`` of the variable's typical magnitude), which is second-order
 accurate and scale-aware; python-control's :func:`control.linearize` uses one absolute
-forward step for every variable (python-control-notes.md G10). The tests compare the two.
+forward step for every variable (docs/python-control.md s7). The tests compare the two.
 """
 
 from __future__ import annotations

@@ -120,7 +120,7 @@ class VehicleParameters:
         Optional sections the file did not give (their coefficients are zero).
     variant : str
         ``"full"`` (truth model) or ``"design"`` (no elastic terms in the forces, no elevator
-        or canard in lift and drag; fahv-model.md section 4).
+        or canard in lift and drag; docs/model.md s4.1).
     overrides : Mapping[str, float]
         Values changed from the file by :meth:`with_values` (for uncertainty studies).
     vector : ndarray
@@ -177,7 +177,7 @@ class VehicleParameters:
         return self["k_ec"] != 0.0
 
     def design_model(self) -> VehicleParameters:
-        """The same coefficients with the design-model flags (fahv-model.md section 4)."""
+        """The same coefficients with the design-model flags (docs/model.md s4.1)."""
         return dataclasses.replace(self, variant="design")
 
     def full_model(self) -> VehicleParameters:

@@ -204,7 +204,7 @@ def derivatives(
     delta_e,
     p,
 ):
-    """Time derivatives of the 13 plant states (fahv-model.md section 1).
+    """Time derivatives of the 13 plant states (docs/model.md s2).
 
     Parameters
     ----------

@@ -2,7 +2,7 @@
 
 The wrapper only adapts signatures: dynamics and outputs are the compiled functions of
 :mod:`fahvctl.model.physics`. The parameter vector travels in a closure, never in python-control's
-shared ``params`` namespace (python-control-notes.md, G1).
+shared ``params`` namespace (docs/python-control.md s3).
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def plant_system(
         Parameter set, built-in name or path. Default ``"flexible"``.
     design : bool, optional
         Use the design-model flags (no elastic terms in the forces, no elevator or canard in
-        lift and drag), fahv-model.md section 4.
+        lift and drag), docs/model.md s4.1.
     name : str, optional
         System name.
 

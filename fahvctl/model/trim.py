@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 SPEED_OF_SOUND_85KFT = 7846.4 / 8.0
-"""Speed of sound [ft/s] implied by "7846.4 ft/s is Mach 8 at 85,000 ft" (fahv-model.md s2).
+"""Speed of sound [ft/s] implied by "7846.4 ft/s is Mach 8 at 85,000 ft" (docs/model.md s2.4).
 The model has no temperature; this constant is used only to label Mach numbers."""
 
 RESIDUAL_TOLERANCE = 1e-9

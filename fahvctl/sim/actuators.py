@@ -25,7 +25,7 @@ of effectiveness (or a ramp) to the virtual input ``U = B u`` of the seed's eq. 
 the plant then receives ``B^-1 E B u`` with B the design model's input matrix at the current
 state (:mod:`fahvctl.model.iolin`); the engine does this after :func:`actuate`
 (:func:`apply_virtual_fault`). B is not diagonal, so this differs from ``E u``
-(seed-reading-notes.md point 7).
+(docs/seed-errata.md s3.2).
 """
 
 from __future__ import annotations

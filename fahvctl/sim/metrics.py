@@ -1,6 +1,6 @@
 """Performance metrics: pure functions of a :class:`~fahvctl.sim.results.SimulationResult`.
 
-Conventions (comparison-designs.md section 3.1):
+Conventions (docs/comparison.md s3.1):
 
 - tracking errors are ``e_V = V - V_d`` [ft/s] and ``e_h = h - h_d`` [ft] against the
   *filtered* reference the controller tracks;

@@ -42,7 +42,7 @@ SIMULATION_CHOICES = (
     (
         "input limits",
         "Phi in [0.05, 1.5], delta_e in +/-20 deg",
-        "Common ranges in the CFM literature (fahv-model.md s5), parameters of the vehicle file.",
+        "Common ranges in the CFM literature (docs/model.md s5), parameters of the vehicle file.",
     ),
     (
         "uncertainty Delta F",
@@ -55,7 +55,7 @@ SIMULATION_CHOICES = (
         "where the fault acts",
         "on the physical actuators (applied u = E u_cmd)",
         "A real fault acts on the actuators; the paper's eq. 14 puts E on U = B u, which "
-        "differs because B is not diagonal (reading notes point 7). `--fault-location "
+        "differs because B is not diagonal (docs/seed-errata.md s3.2). `--fault-location "
         "virtual_input` runs the paper's version.",
     ),
     (

@@ -2,7 +2,7 @@
 
 A :class:`SeedCase` is one closed-loop run described as data; :func:`run_case` trims, builds
 the adaptive finite-time SMC from the design file, runs the sampled-data engine and checks
-the paper's claims (seed-reading-notes.md point 13) with stated criteria. Presentation lives
+the paper's claims (docs/seed-errata.md s7) with stated criteria. Presentation lives
 in :mod:`fahvctl.studies.plots` and :mod:`fahvctl.studies.report`.
 """
 
@@ -235,7 +235,7 @@ def run_case(case: SeedCase) -> CaseResult:
     )
 
 
-# Criteria for the paper's claims (seed-reading-notes.md point 13). Stated here, once.
+# Criteria for the paper's claims (docs/seed-errata.md s7). Stated here, once.
 CONVERGENCE_BANDS = (1.0, 10.0)
 """|V - V_cmd| [ft/s] and |h - h_cmd| [ft] at the end: 1 % of the seed's steps."""
 SETTLE_WINDOW = 20.0

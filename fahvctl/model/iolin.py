@@ -1,7 +1,7 @@
 """Input-output linearization of the FAHV design model (the seed's eqs. 2, 3 and 8).
 
 On the design model (no elastic terms in the forces, no elevator or canard in lift and drag;
-fahv-model.md section 4), with the second-order engine model,
+docs/model.md s4), with the second-order engine model,
 
 - ``V''' = f_V + b11 Phi_c + b12 delta_e``,
 - ``h'''' = f_h + b21 Phi_c + b22 delta_e``,
@@ -167,8 +167,14 @@ def evaluate(x, params: VehicleParameters | str | None = None) -> IOChain:
     >>> from fahvctl.model.trim import trim
     >>> tp = trim(7846.4, 85000.0, params="parker2007-rigid")
     >>> io = evaluate(tp.states, tp.params)
-    >>> abs(io.V_dot) < 1e-6, io.B.shape
+    >>> abs(io.h_dot) < 1e-9, io.B.shape
     (True, (2, 2))
+
+    The chain is the design model's, which has no elevator drag, so at the full model's trim
+    it sees the vehicle accelerate:
+
+    >>> io.V_dot > 1.0
+    True
     """
     p = resolve_parameters(params)
     xs = np.ascontiguousarray(x, dtype=float)

@@ -3,7 +3,7 @@
 A :class:`StudyCase` is one closed-loop run: a scenario (the experiment, shipped as data:
 ``seed-fault`` and ``seed-fault-rigid``) and a controller from the registry.
 :func:`run_case` trims, builds the controller, runs the sampled-data engine and checks the
-paper's claims (seed-reading-notes.md point 13) with stated criteria. Presentation lives
+paper's claims (docs/seed-errata.md s7) with stated criteria. Presentation lives
 in :mod:`fahvctl.studies.plots` and :mod:`fahvctl.studies.report`.
 """
 
@@ -270,7 +270,7 @@ def run_case(case: StudyCase) -> CaseResult:
     )
 
 
-# Criteria for the paper's claims (seed-reading-notes.md point 13). Stated here, once.
+# Criteria for the paper's claims (docs/seed-errata.md s7). Stated here, once.
 CONVERGENCE_BANDS = (1.0, 10.0)
 """|V - V_cmd| [ft/s] and |h - h_cmd| [ft] at the end: 1 % of the seed's steps."""
 SETTLE_WINDOW = 20.0

@@ -394,6 +394,8 @@ def apply_virtual_fault(table, t, x, p, u):
     u : ndarray, shape (2,)
         Inputs after saturation; overwritten.
     """
+    if table[0, COL_VIRTUAL] == 0.0 and table[1, COL_VIRTUAL] == 0.0:
+        return  # the common case: nothing to do, and nothing allocated per sample
     e = np.empty(2)
     if not virtual_effectiveness(table, t, e):
         return

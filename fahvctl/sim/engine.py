@@ -2,12 +2,13 @@
 
 At each sample instant ``t_k = t0 + k T`` the engine
 
-1. samples the reference, ``r_k = ref_output(t_k, w_k)``;
-2. evaluates the controller, ``out = output(t_k, z_k, x_k, r_k)``, ``u_cmd = out[:2]``;
+1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``;
+2. calls the controller once, ``update(t_k, z_k, x_k, r_k, p_c, dz, out)``,
+   ``u_cmd = out[:2]``;
 3. applies the actuator and fault block to the held command, ``u_applied``
    (:func:`fahvctl.sim.actuators.actuate`);
-4. advances the controller by forward Euler, ``z_{k+1} = z_k + T deriv(t_k, z_k, x_k, r_k)``
-   (the digital implementation);
+4. advances the controller by forward Euler, ``z_{k+1} = z_k + T dz`` (the digital
+   implementation);
 5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
    ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
@@ -45,6 +46,7 @@ from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
 from fahvctl.sim import signals as sim_signals
+from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.actuators import (
     N_MEMORY,
     N_STATS,
@@ -59,6 +61,7 @@ from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
+    N_REFERENCES,
     OUT_DELTA_E_CMD,
     OUT_PHI_C_CMD,
     R_H_D,
@@ -79,6 +82,10 @@ _F8 = types.float64
 _I8 = types.int64
 _VEC = types.float64[::1]
 _MAT = types.float64[:, ::1]
+_RECORD = types.Tuple((_VEC, _MAT, _MAT, _MAT, _MAT, _MAT, _MAT, _MAT))
+"""The recorded arrays, one tuple: ``(t, x, z, w, r, u_cmd, u_applied, diagnostics)``, one row
+per recorded sample (a tuple keeps the sample function's arguments under CPython's 30, past
+which a call is made with ``*args``, which numba cannot inline)."""
 
 # --- per-run extremes, over every sample (the record may be decimated) ----------------------
 EXT_MAX_ABS_E_V = 0  # max |V - V_d| [ft/s]
@@ -116,26 +123,19 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
     _VEC,  # uapp
     _MAT,  # actuator memory
     _MAT,  # work rows, plant-sized
-    _VEC,  # work, reference-sized
+    _MAT,  # work rows, reference-sized
     REFERENCE_FUNCTION_TYPE,  # reference deriv
     _VEC,  # pp
     _VEC,  # rp
     _MAT,  # actuator table
-    _VEC,  # t_rec
-    _MAT,  # x_rec
-    _MAT,  # z_rec
-    _MAT,  # w_rec
-    _MAT,  # r_rec
-    _MAT,  # ucmd_rec
-    _MAT,  # uapp_rec
-    _MAT,  # diag_rec
+    _RECORD,  # the record (t, x, z, w, r, u_cmd, u_applied, diagnostics)
     _VEC,  # actuator statistics
     _VEC,  # extremes
     types.int64[::1],  # counters [status, n_recorded]
 )
 
 
-@njit(_AFTER_UPDATE_SIGNATURE, cache=True, error_model="numpy")
+@njit(_AFTER_UPDATE_SIGNATURE, cache=True, error_model="numpy", inline="always")
 def _after_update(
     k,
     n_samples,
@@ -152,19 +152,12 @@ def _after_update(
     uapp,
     memory,
     work,
-    ws,
+    wwork,
     ref_deriv,
     pp,
     rp,
     act_table,
-    t_rec,
-    x_rec,
-    z_rec,
-    w_rec,
-    r_rec,
-    ucmd_rec,
-    uapp_rec,
-    diag_rec,
+    record,
     act_stats,
     extremes,
     counters,
@@ -232,6 +225,7 @@ def _after_update(
     # --- record --------------------------------------------------------------------------
     n_rec = int(counters[1])
     if k % record_every == 0 or stop:
+        t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec, uapp_rec, diag_rec = record
         t_rec[n_rec] = t
         for i in range(nx):
             x_rec[n_rec, i] = x[i]
@@ -260,29 +254,34 @@ def _after_update(
     k3 = work[3]
     k4 = work[4]
     xs = work[5]
+    q1 = wwork[0]
+    q2 = wwork[1]
+    q3 = wwork[2]
+    q4 = wwork[3]
+    ws = wwork[4]
     h = T / substeps
     for s in range(substeps):
         ts = t + s * h
         physics.rhs_into(x, uapp, pp, k1)
-        q1 = ref_deriv(ts, w, rp)
+        ref_deriv(ts, w, rp, q1)
         for i in range(nx):
             xs[i] = x[i] + 0.5 * h * k1[i]
         for i in range(nw):
             ws[i] = w[i] + 0.5 * h * q1[i]
         physics.rhs_into(xs, uapp, pp, k2)
-        q2 = ref_deriv(ts + 0.5 * h, ws, rp)
+        ref_deriv(ts + 0.5 * h, ws, rp, q2)
         for i in range(nx):
             xs[i] = x[i] + 0.5 * h * k2[i]
         for i in range(nw):
             ws[i] = w[i] + 0.5 * h * q2[i]
         physics.rhs_into(xs, uapp, pp, k3)
-        q3 = ref_deriv(ts + 0.5 * h, ws, rp)
+        ref_deriv(ts + 0.5 * h, ws, rp, q3)
         for i in range(nx):
             xs[i] = x[i] + h * k3[i]
         for i in range(nw):
             ws[i] = w[i] + h * q3[i]
         physics.rhs_into(xs, uapp, pp, k4)
-        q4 = ref_deriv(ts + h, ws, rp)
+        ref_deriv(ts + h, ws, rp, q4)
         for i in range(nx):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(nw):
@@ -358,23 +357,34 @@ def _loop_py(
     uapp = np.empty(N_COMMANDS)
     memory = np.zeros((N_COMMANDS, N_MEMORY))
     work = np.empty((6, x.size))
-    ws = np.empty(w.size)
+    wwork = np.empty((5, w.size))
+    r = np.empty(N_REFERENCES)
     counters = np.zeros(2, dtype=np.int64)
+    # The per-sample code works on borrowed views (fahvctl.sim.borrow: the same memory,
+    # without per-sample reference counting); the owners stay alive until keep_alive below.
+    bx, bz, bw, by, bdz, bout = borrow(x), borrow(z), borrow(w), borrow(y), borrow(dz), borrow(out)
+    buapp, bmem, bwork, bwwork = borrow(uapp), borrow(memory), borrow(work), borrow(wwork)
+    br, bcount, bpp, bcp, brp = borrow(r), borrow(counters), borrow(pp), borrow(cp), borrow(rp)
+    btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
+    record = (
+        borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
+        borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
+    )  # fmt: skip
     k = 0
     while True:
         t = t0 + k * T
-        for i in range(x.size):
-            y[i] = x[i]
-        r = ref_output(t, w, rp)
-        ctrl_update(t, z, y, r, cp, dz, out)
+        for i in range(bx.size):
+            by[i] = bx[i]
+        ref_output(t, bw, brp, br)
+        ctrl_update(t, bz, by, br, bcp, bdz, bout)
         stop = _after_update(
-            k, n_samples, t, T, substeps, record_every, x, z, w, r, dz, out, uapp, memory,
-            work, ws, ref_deriv, pp, rp, act_table, t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec,
-            uapp_rec, diag_rec, act_stats, extremes, counters,
+            k, n_samples, t, T, substeps, record_every, bx, bz, bw, br, bdz, bout, buapp, bmem,
+            bwork, bwwork, ref_deriv, bpp, brp, btab, record, bstats, bext, bcount,
         )  # fmt: skip
         if stop:
             break
         k += 1
+    keep_alive((x, z, w, y, dz, out, uapp, memory, work, wwork, r, counters))
     return counters[0], counters[1], k
 
 
@@ -404,7 +414,12 @@ def _python_loop():
         step = _after_update.overloads[_AFTER_UPDATE_SIGNATURE.args].entry_point
     except (AttributeError, KeyError):  # pragma: no cover - other numba versions
         return _loop_py
-    namespace = {**_loop_py.__globals__, "_after_update": step}
+    namespace = {
+        **_loop_py.__globals__,
+        "_after_update": step,
+        "borrow": lambda arr: arr,
+        "keep_alive": len,
+    }
     return pytypes.FunctionType(_loop_py.__code__, namespace, "_loop_python")
 
 

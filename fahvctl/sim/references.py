@@ -1,13 +1,17 @@
 """Reference generators: continuous blocks integrated together with the plant.
 
-A reference generator obeys a contract like the controller's (:mod:`fahvctl.sim.controllers`)::
+A reference generator obeys a contract like the controller's (:mod:`fahvctl.sim.controllers`):
+two functions that write into buffers the caller owns, so the engine allocates nothing per
+sample::
 
-    ref_deriv(t, w, p)  -> dw/dt
-    ref_output(t, w, p) -> r    (9 entries, fahvctl.sim.controllers.REFERENCE_NAMES)
+    ref_deriv(t, w, p, dw)  -> None   writes dw/dt into dw (len(w) entries)
+    ref_output(t, w, p, r)  -> None   writes r into r (9 entries, REFERENCE_NAMES order)
 
 Both are compiled with :data:`REFERENCE_SIGNATURE` and numba's on-disk cache. The engine
-integrates ``w`` by the same fixed-step RK4 as the plant and samples ``r`` at each control
-instant; :func:`reference_system` wraps the same functions for python-control. New generators
+allocates ``dw`` (one buffer per RK4 stage) and ``r`` once per run, integrates ``w`` by the
+same fixed-step RK4 as the plant and samples ``r`` at each control instant;
+:meth:`Reference.evaluate` and :func:`reference_system` (python-control) call the same
+functions with fresh arrays. New generators
 (a higher-order prefilter, a trajectory table) are a new pair of functions and a factory that
 returns a :class:`Reference`; nothing else changes.
 
@@ -56,8 +60,9 @@ __all__ = [
 
 _VEC = types.float64[::1]
 
-REFERENCE_SIGNATURE = _VEC(types.float64, _VEC, _VEC)
-"""numba signature of ``ref_deriv`` and ``ref_output``: ``float64[::1](t, w, p)``."""
+REFERENCE_SIGNATURE = types.void(types.float64, _VEC, _VEC, _VEC)
+"""numba signature of ``ref_deriv`` and ``ref_output``: ``void(t, w, p, out)``, writing into
+``out``."""
 
 REFERENCE_FUNCTION_TYPE = types.FunctionType(REFERENCE_SIGNATURE)
 """First-class numba function type the engine loop declares for reference functions."""
@@ -69,7 +74,8 @@ def reference_function(pyfunc: Callable) -> Callable:
     Parameters
     ----------
     pyfunc : callable
-        ``pyfunc(t, w, p) -> ndarray``, numba-compatible, defined at module level in a file.
+        ``pyfunc(t, w, p, out) -> None`` writing into ``out``, numba-compatible, defined at
+        module level in a file.
 
     Returns
     -------
@@ -88,9 +94,9 @@ class Reference:
     name : str
         Short name.
     deriv : numba dispatcher
-        ``deriv(t, w, p) -> dw/dt``.
+        ``deriv(t, w, p, dw)``: writes ``dw/dt`` into ``dw`` (``len(w0)`` entries).
     output : numba dispatcher
-        ``output(t, w, p) -> r`` with the 9 entries of ``REFERENCE_NAMES``.
+        ``output(t, w, p, r)``: writes the 9 entries of ``REFERENCE_NAMES`` into ``r``.
     params : ndarray
         Flat read-only parameter vector ``p``.
     w0 : ndarray
@@ -127,10 +133,14 @@ class Reference:
         return _reduce_frozen(self)
 
     def evaluate(self, t: float, w) -> tuple[np.ndarray, np.ndarray]:
-        """``(dw/dt, r)`` at one point, from python."""
+        """``(dw/dt, r)`` at one point, from python (new arrays)."""
         w = np.array(w, dtype=float).reshape(-1)
         p = np.array(self.params)
-        return self.deriv(float(t), w, p), self.output(float(t), w, p)
+        dw = np.empty(w.size)
+        r = np.empty(N_REFERENCES)
+        self.deriv(float(t), w, p, dw)
+        self.output(float(t), w, p, r)
+        return dw, r
 
 
 def reference_system(reference: Reference, *, name: str | None = None) -> ct.NonlinearIOSystem:
@@ -155,10 +165,15 @@ def reference_system(reference: Reference, *, name: str | None = None) -> ct.Non
     output = reference.output
 
     def updfcn(t, w, u, _params):
-        return deriv(float(t), np.array(w, dtype=float).reshape(-1), p)
+        w = np.array(w, dtype=float).reshape(-1)
+        dw = np.empty(w.size)
+        deriv(float(t), w, p, dw)
+        return dw
 
     def outfcn(t, w, u, _params):
-        return output(float(t), np.array(w, dtype=float).reshape(-1), p)
+        r = np.empty(N_REFERENCES)
+        output(float(t), np.array(w, dtype=float).reshape(-1), p, r)
+        return r
 
     return ct.nlsys(
         updfcn,
@@ -176,27 +191,24 @@ def reference_system(reference: Reference, *, name: str | None = None) -> ct.Non
 # value before t_step, the step target after).
 
 
-def _prefilter_deriv_py(t, w, p):
+def _prefilter_deriv_py(t, w, p, dw):
     wf = p[2]
     zf = p[3]
     vc = p[0] if t >= p[4] else p[5]
     hc = p[1] if t >= p[4] else p[6]
-    dw = np.empty(4)
     dw[0] = w[1]
     dw[1] = wf * wf * (vc - w[0]) - 2.0 * zf * wf * w[1]
     dw[2] = w[3]
     dw[3] = wf * wf * (hc - w[2]) - 2.0 * zf * wf * w[3]
-    return dw
 
 
-def _prefilter_output_py(t, w, p):
+def _prefilter_output_py(t, w, p, r):
     wf = p[2]
     zf = p[3]
     w2 = wf * wf
     c = 2.0 * zf * wf
     vc = p[0] if t >= p[4] else p[5]
     hc = p[1] if t >= p[4] else p[6]
-    r = np.empty(N_REFERENCES)
     r[R_V_D] = w[0]
     r[R_V_D_DOT] = w[1]
     r[R_V_D_DDOT] = w2 * (vc - w[0]) - c * w[1]
@@ -206,7 +218,6 @@ def _prefilter_output_py(t, w, p):
     r[R_H_D_DDOT] = w2 * (hc - w[2]) - c * w[3]
     r[R_H_D_DDDOT] = -w2 * r[R_H_D_DOT] - c * r[R_H_D_DDOT]
     r[R_H_D_DDDDOT] = -w2 * r[R_H_D_DDOT] - c * r[R_H_D_DDDOT]
-    return r
 
 
 _prefilter_deriv = reference_function(_prefilter_deriv_py)
@@ -308,10 +319,9 @@ def constant_reference(velocity: float, altitude: float) -> Reference:
 # p = [V_c, h_c, a0, a1, a2, a3, a4, t_step, V_0, h_0]; w = [V, V'..V'''', h, h'..h''''].
 
 
-def _smooth_deriv_py(t, w, p):
+def _smooth_deriv_py(t, w, p, dw):
     vc = p[0] if t >= p[7] else p[8]
     hc = p[1] if t >= p[7] else p[9]
-    dw = np.empty(10)
     for base, c in ((0, vc), (5, hc)):
         for i in range(4):
             dw[base + i] = w[base + i + 1]
@@ -322,16 +332,13 @@ def _smooth_deriv_py(t, w, p):
             - p[5] * w[base + 3]
             - p[6] * w[base + 4]
         )
-    return dw
 
 
-def _smooth_output_py(t, w, p):
-    r = np.empty(9)
+def _smooth_output_py(t, w, p, r):
     for i in range(4):
         r[i] = w[i]
     for i in range(5):
         r[4 + i] = w[5 + i]
-    return r
 
 
 _smooth_deriv = reference_function(_smooth_deriv_py)

@@ -201,9 +201,7 @@ def main(argv=None) -> int:
           f"{reps} runs; load average {load}; {os.cpu_count()} CPUs")  # fmt: skip
 
     t_floor, _, _ = timed(lambda: floor_loop(x0, u0, pp, N_SAMPLES, SAMPLE_TIME), reps)
-    t_zero, _, r_zero = timed(
-        lambda: simulate(tp.params, zero, ref, x0=tp, t_final=T_FINAL), reps
-    )
+    t_zero, _, r_zero = timed(lambda: simulate(tp.params, zero, ref, x0=tp, t_final=T_FINAL), reps)
     t_seed, all_seed, r_seed = timed(
         lambda: simulate(tp.params, smc, ref, x0=tp, t_final=T_FINAL, actuator=act), reps
     )
@@ -219,8 +217,11 @@ def main(argv=None) -> int:
     rows = (
         ("floor (bare RK4, constant inputs)", t_floor, ""),
         ("engine, zero-cost controller", t_zero, f"{TARGETS['zero/floor']} floor"),
-        ("seed (afts-smc, E = 0.7 at 100 s)", t_seed, f"{TARGETS['seed']}, "
-         f"{TARGETS['seed/floor']} floor"),  # fmt: skip
+        (
+            "seed (afts-smc, E = 0.7 at 100 s)",
+            t_seed,
+            f"{TARGETS['seed']}, {TARGETS['seed/floor']} floor",
+        ),  # fmt: skip
         ("LQR loop", t_lqr, TARGETS["lqr"]),
     )
     for label, t, target in rows:
@@ -248,9 +249,11 @@ def main(argv=None) -> int:
         with tempfile.TemporaryDirectory() as cache:
             for label, target in (("cold cache", "cold"), ("warm cache", "warm")):
                 wall, t_imp, t_start, t_sim, total, heavy = fresh_process(cache)
-                print(f"  {label:10s} process {wall:6.2f} s; imports {t_imp:5.2f} s, to the "
-                      f"run {t_start:5.2f} s, first run {t_sim:6.3f} s, to first result "
-                      f"{total:5.2f} s; heavy modules: {heavy}; target {TARGETS[target]}")  # fmt: skip
+                print(
+                    f"  {label:10s} process {wall:6.2f} s; imports {t_imp:5.2f} s, to the run "
+                    f"{t_start:5.2f} s, first run {t_sim:6.3f} s, to first result "
+                    f"{total:5.2f} s; heavy modules: {heavy}; target {TARGETS[target]}"
+                )
     return 0
 
 

@@ -331,6 +331,33 @@ def test_simulate_many_keeps_order_and_reports_failures(tp, lqr, maneuver):
     np.testing.assert_array_equal(results[0].states, serial.states)
 
 
+def test_simulate_many_threads_equal_serial_runs_bit_for_bit(tp, lqr):
+    # Variants of one loop: faults, initial-state offsets and reference steps. The thread
+    # backend runs the same compiled loop in parallel; its results must be the serial ones.
+    configs = []
+    for i, (e, dv, dh) in enumerate([(1.0, 0.0, 0.0), (0.7, 50.0, 0.0), (0.8, 0.0, 500.0),
+                                     (0.6, -30.0, 200.0), (0.9, 10.0, -300.0)]):  # fmt: skip
+        x0 = np.array(tp.states)
+        x0[0] += 0.5 * i  # V offset [ft/s]
+        configs.append(dict(
+            plant_params=tp.params, controller=lqr, x0=x0, t_final=3.0, record_every=7,
+            reference=prefilter_reference(tp.velocity, tp.altitude, delta_velocity=dv,
+                                          delta_altitude=dh),
+            actuator=loss_of_effectiveness(tp.params, effectiveness=(e, e), t_fault=1.0),
+        ))  # fmt: skip
+    threaded = simulate_many(configs, max_workers=2, progress=False, backend="threads")
+    for config, res in zip(configs, threaded, strict=True):
+        one = simulate(**config)
+        assert res.success and one.success
+        for name in ("time", "states", "inputs_applied", "controller_states", "references"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(one, name))
+        assert res.extremes == one.extremes
+    # the variants differ, so equality is not trivial
+    assert not np.array_equal(threaded[0].states, threaded[1].states)
+    with pytest.raises(ValueError, match="backend"):
+        simulate_many(configs, backend="fibers", progress=False)
+
+
 # --- the test design through the nonlinear flexible plant --------------------------------
 
 

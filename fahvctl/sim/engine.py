@@ -46,7 +46,6 @@ from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
 from fahvctl.sim import signals as sim_signals
-from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.actuators import (
     N_MEMORY,
     N_STATS,
@@ -55,6 +54,7 @@ from fahvctl.sim.actuators import (
     apply_virtual_fault,
     healthy_actuator,
 )
+from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
@@ -105,6 +105,128 @@ EXTREME_NAMES = (
 )
 """Names of :attr:`SimulationResult.extremes` entries (V - V_d and h - h_d against the
 reference the controller was given), computed at every sample."""
+
+
+# --- the pieces of a sample (inlined into the sample function; timed one by one in
+# benchmarks/bench_pieces.py) ------------------------------------------------------------
+
+_INLINE = {"cache": True, "error_model": "numpy", "inline": "always"}
+
+
+@njit(**_INLINE)
+def _check_sample(x, z, out, r, pp):
+    """The divergence checks of one sample: the first failing one's status, else
+    ``STATUS_OK``. In order: the plant state is finite; alpha, V and h are inside the
+    parameter set's ranges; the controller's state and outputs are finite; the reference is
+    finite."""
+    for i in range(x.size):
+        if not np.isfinite(x[i]):
+            return STATUS_STATE_NOT_FINITE
+    if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
+        return STATUS_ALPHA_RANGE
+    if x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
+        return STATUS_V_RANGE
+    if x[X_H] < pp[layout.H_MIN] or x[X_H] > pp[layout.H_MAX]:
+        return STATUS_H_RANGE
+    for i in range(z.size):
+        if not np.isfinite(z[i]):
+            return STATUS_CONTROLLER_NOT_FINITE
+    for i in range(out.size):
+        if not np.isfinite(out[i]):
+            return STATUS_CONTROLLER_NOT_FINITE
+    for i in range(r.size):
+        if not np.isfinite(r[i]):
+            return STATUS_REFERENCE_NOT_FINITE
+    return STATUS_OK
+
+
+@njit(**_INLINE)
+def _update_extremes(k, x, r, out, extremes):
+    """Fold sample ``k`` into the run's extremes (:data:`EXTREME_NAMES`)."""
+    e_v = abs(x[X_V] - r[R_V_D])
+    e_h = abs(x[X_H] - r[R_H_D])
+    if k == 0:
+        extremes[EXT_MAX_ABS_E_V] = e_v
+        extremes[EXT_MAX_ABS_E_H] = e_h
+        extremes[EXT_ALPHA_MIN] = x[X_ALPHA]
+        extremes[EXT_ALPHA_MAX] = x[X_ALPHA]
+        extremes[EXT_MAX_ABS_PHI_CMD] = abs(out[OUT_PHI_C_CMD])
+        extremes[EXT_MAX_ABS_DELTA_E_CMD] = abs(out[OUT_DELTA_E_CMD])
+    else:
+        extremes[EXT_MAX_ABS_E_V] = max(extremes[EXT_MAX_ABS_E_V], e_v)
+        extremes[EXT_MAX_ABS_E_H] = max(extremes[EXT_MAX_ABS_E_H], e_h)
+        extremes[EXT_ALPHA_MIN] = min(extremes[EXT_ALPHA_MIN], x[X_ALPHA])
+        extremes[EXT_ALPHA_MAX] = max(extremes[EXT_ALPHA_MAX], x[X_ALPHA])
+        extremes[EXT_MAX_ABS_PHI_CMD] = max(extremes[EXT_MAX_ABS_PHI_CMD], abs(out[OUT_PHI_C_CMD]))
+        extremes[EXT_MAX_ABS_DELTA_E_CMD] = max(
+            extremes[EXT_MAX_ABS_DELTA_E_CMD], abs(out[OUT_DELTA_E_CMD])
+        )
+
+
+@njit(**_INLINE)
+def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
+    """Write one sample into row ``n_rec`` of the record tuple."""
+    t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec, uapp_rec, diag_rec = record
+    t_rec[n_rec] = t
+    for i in range(x.size):
+        x_rec[n_rec, i] = x[i]
+    for i in range(z.size):
+        z_rec[n_rec, i] = z[i]
+    for i in range(w.size):
+        w_rec[n_rec, i] = w[i]
+    for i in range(r.size):
+        r_rec[n_rec, i] = r[i]
+    for i in range(N_COMMANDS):
+        ucmd_rec[n_rec, i] = ucmd[i]
+        uapp_rec[n_rec, i] = uapp[i]
+    for i in range(out.size - N_COMMANDS):
+        diag_rec[n_rec, i] = out[N_COMMANDS + i]
+
+
+@njit(**_INLINE)
+def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv):
+    """Advance the plant ``x`` and the reference state ``w`` over ``[t, t + T]`` by
+    ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 and ``wwork`` rows
+    0-4 are scratch."""
+    nx = x.size
+    nw = w.size
+    k1 = work[1]
+    k2 = work[2]
+    k3 = work[3]
+    k4 = work[4]
+    xs = work[5]
+    q1 = wwork[0]
+    q2 = wwork[1]
+    q3 = wwork[2]
+    q4 = wwork[3]
+    ws = wwork[4]
+    h = T / substeps
+    for s in range(substeps):
+        ts = t + s * h
+        physics.rhs_into(x, uapp, pp, k1)
+        ref_deriv(ts, w, rp, q1)
+        for i in range(nx):
+            xs[i] = x[i] + 0.5 * h * k1[i]
+        for i in range(nw):
+            ws[i] = w[i] + 0.5 * h * q1[i]
+        physics.rhs_into(xs, uapp, pp, k2)
+        ref_deriv(ts + 0.5 * h, ws, rp, q2)
+        for i in range(nx):
+            xs[i] = x[i] + 0.5 * h * k2[i]
+        for i in range(nw):
+            ws[i] = w[i] + 0.5 * h * q2[i]
+        physics.rhs_into(xs, uapp, pp, k3)
+        ref_deriv(ts + 0.5 * h, ws, rp, q3)
+        for i in range(nx):
+            xs[i] = x[i] + h * k3[i]
+        for i in range(nw):
+            ws[i] = w[i] + h * q3[i]
+        physics.rhs_into(xs, uapp, pp, k4)
+        ref_deriv(ts + h, ws, rp, q4)
+        for i in range(nx):
+            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        for i in range(nw):
+            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
 
 
 _AFTER_UPDATE_SIGNATURE = types.boolean(
@@ -169,77 +291,19 @@ def _after_update(
     the run stops at this sample. Shared by the compiled loop and the Python-level loop, so
     both run the same arithmetic.
     """
-    nx = x.size
     nz = z.size
-    nw = w.size
-    n_out = out.size
-    n_diag = n_out - N_COMMANDS
     ucmd = work[0]
     ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
     ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
     actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
     apply_virtual_fault(act_table, t, x, pp, uapp)
-    # --- divergence checks on the sample -------------------------------------------------
-    status = STATUS_OK
-    for i in range(nx):
-        if not np.isfinite(x[i]):
-            status = STATUS_STATE_NOT_FINITE
-    if status == STATUS_OK:
-        if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
-            status = STATUS_ALPHA_RANGE
-        elif x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
-            status = STATUS_V_RANGE
-        elif x[X_H] < pp[layout.H_MIN] or x[X_H] > pp[layout.H_MAX]:
-            status = STATUS_H_RANGE
-    if status == STATUS_OK:
-        for i in range(nz):
-            if not np.isfinite(z[i]):
-                status = STATUS_CONTROLLER_NOT_FINITE
-        for i in range(n_out):
-            if not np.isfinite(out[i]):
-                status = STATUS_CONTROLLER_NOT_FINITE
-    if status == STATUS_OK:
-        for i in range(r.size):
-            if not np.isfinite(r[i]):
-                status = STATUS_REFERENCE_NOT_FINITE
-    # --- extremes over every sample ------------------------------------------------------
-    e_v = abs(x[X_V] - r[R_V_D])
-    e_h = abs(x[X_H] - r[R_H_D])
-    if k == 0:
-        extremes[EXT_MAX_ABS_E_V] = e_v
-        extremes[EXT_MAX_ABS_E_H] = e_h
-        extremes[EXT_ALPHA_MIN] = x[X_ALPHA]
-        extremes[EXT_ALPHA_MAX] = x[X_ALPHA]
-        extremes[EXT_MAX_ABS_PHI_CMD] = abs(out[OUT_PHI_C_CMD])
-        extremes[EXT_MAX_ABS_DELTA_E_CMD] = abs(out[OUT_DELTA_E_CMD])
-    else:
-        extremes[EXT_MAX_ABS_E_V] = max(extremes[EXT_MAX_ABS_E_V], e_v)
-        extremes[EXT_MAX_ABS_E_H] = max(extremes[EXT_MAX_ABS_E_H], e_h)
-        extremes[EXT_ALPHA_MIN] = min(extremes[EXT_ALPHA_MIN], x[X_ALPHA])
-        extremes[EXT_ALPHA_MAX] = max(extremes[EXT_ALPHA_MAX], x[X_ALPHA])
-        extremes[EXT_MAX_ABS_PHI_CMD] = max(extremes[EXT_MAX_ABS_PHI_CMD], abs(out[OUT_PHI_C_CMD]))
-        extremes[EXT_MAX_ABS_DELTA_E_CMD] = max(
-            extremes[EXT_MAX_ABS_DELTA_E_CMD], abs(out[OUT_DELTA_E_CMD])
-        )
+    status = _check_sample(x, z, out, r, pp)
+    _update_extremes(k, x, r, out, extremes)
     stop = status != STATUS_OK or k == n_samples
     # --- record --------------------------------------------------------------------------
     n_rec = int(counters[1])
     if k % record_every == 0 or stop:
-        t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec, uapp_rec, diag_rec = record
-        t_rec[n_rec] = t
-        for i in range(nx):
-            x_rec[n_rec, i] = x[i]
-        for i in range(nz):
-            z_rec[n_rec, i] = z[i]
-        for i in range(nw):
-            w_rec[n_rec, i] = w[i]
-        for i in range(r.size):
-            r_rec[n_rec, i] = r[i]
-        for i in range(N_COMMANDS):
-            ucmd_rec[n_rec, i] = ucmd[i]
-            uapp_rec[n_rec, i] = uapp[i]
-        for i in range(n_diag):
-            diag_rec[n_rec, i] = out[N_COMMANDS + i]
+        _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record)
         n_rec += 1
     counters[0] = status
     counters[1] = n_rec
@@ -249,43 +313,7 @@ def _after_update(
     for i in range(nz):
         z[i] += T * dz[i]
     # --- plant and reference: RK4 substeps, input held --------------------------------------
-    k1 = work[1]
-    k2 = work[2]
-    k3 = work[3]
-    k4 = work[4]
-    xs = work[5]
-    q1 = wwork[0]
-    q2 = wwork[1]
-    q3 = wwork[2]
-    q4 = wwork[3]
-    ws = wwork[4]
-    h = T / substeps
-    for s in range(substeps):
-        ts = t + s * h
-        physics.rhs_into(x, uapp, pp, k1)
-        ref_deriv(ts, w, rp, q1)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q1[i]
-        physics.rhs_into(xs, uapp, pp, k2)
-        ref_deriv(ts + 0.5 * h, ws, rp, q2)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q2[i]
-        physics.rhs_into(xs, uapp, pp, k3)
-        ref_deriv(ts + 0.5 * h, ws, rp, q3)
-        for i in range(nx):
-            xs[i] = x[i] + h * k3[i]
-        for i in range(nw):
-            ws[i] = w[i] + h * q3[i]
-        physics.rhs_into(xs, uapp, pp, k4)
-        ref_deriv(ts + h, ws, rp, q4)
-        for i in range(nx):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(nw):
-            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
+    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv)
     return False
 
 
@@ -432,7 +460,8 @@ def _resolved(dispatcher, signature):
 
 
 def _compile_loop():
-    return njit(_LOOP_SIGNATURE, cache=True, error_model="numpy")(_loop_py)
+    # nogil: simulate_many's thread backend runs compiled loops on several cores at once
+    return njit(_LOOP_SIGNATURE, cache=True, error_model="numpy", nogil=True)(_loop_py)
 
 
 # --- cache freshness ----------------------------------------------------------------------
@@ -721,22 +750,30 @@ def simulate_many(
     max_workers: int | None = None,
     progress: bool = True,
     chunksize: int = 1,
+    backend: str = "auto",
 ) -> list[SimulationResult]:
-    """Run independent simulations in worker processes.
+    """Run independent simulations in parallel, in threads or in worker processes.
 
     Parameters
     ----------
     configs : sequence of mapping
         Keyword arguments of :func:`simulate` for each run (``plant_params``,
-        ``controller``, ``reference``, ``x0``, ``t_final``, ...). Everything in them must
-        pickle (parameter sets, controllers and references do).
+        ``controller``, ``reference``, ``x0``, ``t_final``, ...). For the process backend
+        everything in them must pickle (parameter sets, controllers and references do).
     max_workers : int, optional
-        Worker processes (default: the number of CPUs, at most the number of runs). ``1``
-        runs in this process, without a pool.
+        Threads or worker processes (default: the number of CPUs, at most the number of
+        runs). ``1`` runs in this process, one run after the other.
     progress : bool, optional
         Show a progress bar (tqdm) on stderr.
     chunksize : int, optional
-        Runs handed to a worker at a time.
+        Runs handed to a worker process at a time (process backend).
+    backend : {"auto", "threads", "processes"}, optional
+        ``"threads"`` runs the compiled loop in threads of this process (it releases the
+        GIL, so the runs share the cores without starting processes, importing fahvctl
+        again or pickling anything; the results are bit-identical to :func:`simulate`'s).
+        ``"processes"`` uses a process pool (the only parallel choice for plain-Python
+        controllers, which hold the GIL). ``"auto"`` takes threads when every run's
+        controller is compiled, processes otherwise.
 
     Returns
     -------
@@ -751,6 +788,11 @@ def simulate_many(
     if not configs:
         return []
     workers = max_workers or min(os.cpu_count() or 1, len(configs))
+    if backend not in ("auto", "threads", "processes"):
+        raise ValueError(f"backend must be 'auto', 'threads' or 'processes', not {backend!r}")
+    if backend == "auto":
+        compiled = all(getattr(c.get("controller"), "compiled", False) for c in configs)
+        backend = "threads" if compiled else "processes"
     bar = None
     if progress:
         try:
@@ -766,6 +808,14 @@ def simulate_many(
                 results.append(_run_one(config))
                 if bar is not None:
                     bar.update()
+        elif backend == "threads":
+            from concurrent.futures import ThreadPoolExecutor
+
+            with ThreadPoolExecutor(max_workers=workers) as pool:
+                for res in pool.map(_run_one, configs):
+                    results.append(res)
+                    if bar is not None:
+                        bar.update()
         else:
             from concurrent.futures import ProcessPoolExecutor
 

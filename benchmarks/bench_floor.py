@@ -200,12 +200,14 @@ def main(argv=None) -> int:
     print(f"fahvctl {fc.__version__}; {T_FINAL:g} s at {1 / SAMPLE_TIME:g} Hz; medians of "
           f"{reps} runs; load average {load}; {os.cpu_count()} CPUs")  # fmt: skip
 
-    t_floor, _, _ = timed(lambda: floor_loop(x0, u0, pp, N_SAMPLES, SAMPLE_TIME), reps)
-    t_zero, _, r_zero = timed(lambda: simulate(tp.params, zero, ref, x0=tp, t_final=T_FINAL), reps)
+    t_floor, all_floor, _ = timed(lambda: floor_loop(x0, u0, pp, N_SAMPLES, SAMPLE_TIME), reps)
+    t_zero, all_zero, r_zero = timed(
+        lambda: simulate(tp.params, zero, ref, x0=tp, t_final=T_FINAL), reps
+    )
     t_seed, all_seed, r_seed = timed(
         lambda: simulate(tp.params, smc, ref, x0=tp, t_final=T_FINAL, actuator=act), reps
     )
-    t_lqr, _, r_lqr = timed(
+    t_lqr, all_lqr, r_lqr = timed(
         lambda: simulate(tp_lqr.params, lqr, ref_lqr, x0=tp_lqr, t_final=T_FINAL), reps
     )
     for label, res in (("zero-cost", r_zero), ("seed", r_seed), ("lqr", r_lqr)):
@@ -213,19 +215,24 @@ def main(argv=None) -> int:
             print(f"  WARNING: {label} run did not complete: {res.message}")
 
     ns = 1e9 / N_SAMPLES
-    print(f"\n  {'case':34s} {'median s':>9s} {'ns/sample':>10s} {'x floor':>8s}  target")
+    print(f"\n  {'case':34s} {'median s':>9s} {'min s':>8s} {'ns/sample':>10s} {'x floor':>8s}"
+          "  target")  # fmt: skip
     rows = (
-        ("floor (bare RK4, constant inputs)", t_floor, ""),
-        ("engine, zero-cost controller", t_zero, f"{TARGETS['zero/floor']} floor"),
-        (
-            "seed (afts-smc, E = 0.7 at 100 s)",
-            t_seed,
-            f"{TARGETS['seed']}, {TARGETS['seed/floor']} floor",
-        ),  # fmt: skip
-        ("LQR loop", t_lqr, TARGETS["lqr"]),
+        ("floor (bare RK4, constant inputs)", all_floor, ""),
+        ("engine, zero-cost controller", all_zero, f"{TARGETS['zero/floor']} floor"),
+        ("seed (afts-smc, E = 0.7 at 100 s)", all_seed,
+         f"{TARGETS['seed']}, {TARGETS['seed/floor']} floor"),
+        ("LQR loop", all_lqr, TARGETS["lqr"]),
+    )  # fmt: skip
+    for label, times, target in rows:
+        t = statistics.median(times)
+        print(f"  {label:34s} {t:9.4f} {min(times):8.4f} {t * ns:10.0f} {t / t_floor:7.2f}x"
+              f"  {target}")  # fmt: skip
+    fl = min(all_floor)
+    print(
+        f"  (x floor is median / median; min / min: zero-cost {min(all_zero) / fl:.2f}x, "
+        f"seed {min(all_seed) / fl:.2f}x, LQR {min(all_lqr) / fl:.2f}x)"
     )
-    for label, t, target in rows:
-        print(f"  {label:34s} {t:9.4f} {t * ns:10.0f} {t / t_floor:7.2f}x  {target}")
     print(f"  (seed runs: {', '.join(f'{t:.4f}' for t in all_seed)})")
 
     if not args.no_breakdown:

@@ -119,8 +119,28 @@ def _check_sample(x, z, out, r, pp):
     ``STATUS_OK``. In order: the plant state is finite; alpha, V and h are inside the
     parameter set's ranges; the controller's state and outputs are finite; the reference is
     finite."""
+    # Fast path: v - v is exactly 0 for every finite v and NaN for inf or NaN, so one sum
+    # (branch-free, no overflow) says whether everything is finite; only when it is not do
+    # the ordered checks below run, so the status is the same as checking one by one.
+    acc = 0.0
     for i in range(x.size):
-        if not np.isfinite(x[i]):
+        acc += x[i] - x[i]
+    for i in range(z.size):
+        acc += z[i] - z[i]
+    for i in range(out.size):
+        acc += out[i] - out[i]
+    for i in range(r.size):
+        acc += r[i] - r[i]
+    if acc == 0.0:
+        if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
+            return STATUS_ALPHA_RANGE
+        if x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
+            return STATUS_V_RANGE
+        if x[X_H] < pp[layout.H_MIN] or x[X_H] > pp[layout.H_MAX]:
+            return STATUS_H_RANGE
+        return STATUS_OK
+    for i in range(x.size):
+        if not math.isfinite(x[i]):
             return STATUS_STATE_NOT_FINITE
     if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
         return STATUS_ALPHA_RANGE
@@ -129,13 +149,13 @@ def _check_sample(x, z, out, r, pp):
     if x[X_H] < pp[layout.H_MIN] or x[X_H] > pp[layout.H_MAX]:
         return STATUS_H_RANGE
     for i in range(z.size):
-        if not np.isfinite(z[i]):
+        if not math.isfinite(z[i]):
             return STATUS_CONTROLLER_NOT_FINITE
     for i in range(out.size):
-        if not np.isfinite(out[i]):
+        if not math.isfinite(out[i]):
             return STATUS_CONTROLLER_NOT_FINITE
     for i in range(r.size):
-        if not np.isfinite(r[i]):
+        if not math.isfinite(r[i]):
             return STATUS_REFERENCE_NOT_FINITE
     return STATUS_OK
 
@@ -257,7 +277,10 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
 )
 
 
-@njit(_AFTER_UPDATE_SIGNATURE, cache=True, error_model="numpy", inline="always")
+# Inlined into the compiled loop (numba IR inlining, so the per-sample code is one function);
+# compiled on its own, for _AFTER_UPDATE_SIGNATURE, only when the Python-level loop first
+# needs it (_python_loop), which keeps that compile out of a compiled controller's cold start.
+@njit(cache=True, error_model="numpy", inline="always")
 def _after_update(
     k,
     n_samples,
@@ -438,6 +461,7 @@ def _python_loop():
     """:func:`_loop_py` at Python level for plain-Python controllers: the same code object,
     with ``_after_update`` bound to the compiled function's direct entry point (which skips
     the dispatcher's per-call overload resolution, about half the cost of a call)."""
+    _after_update.compile(_AFTER_UPDATE_SIGNATURE)
     try:
         step = _after_update.overloads[_AFTER_UPDATE_SIGNATURE.args].entry_point
     except (AttributeError, KeyError):  # pragma: no cover - other numba versions
@@ -483,7 +507,15 @@ _CACHE_DEPENDENCIES = (
 
 
 _loop = compile_fresh(_compile_loop, "engine._loop", _CACHE_DEPENDENCIES)
-_LOOP_PYTHON = _python_loop()
+_LOOP_PYTHON = None  # built on first use by _python_loop_once()
+
+
+def _python_loop_once():
+    """:func:`_python_loop`, built once per process on first use."""
+    global _LOOP_PYTHON
+    if _LOOP_PYTHON is None:
+        _LOOP_PYTHON = _python_loop()
+    return _LOOP_PYTHON
 
 
 # --- pickling of parameter sets (for worker processes) ------------------------------------
@@ -638,7 +670,7 @@ def simulate(
     if controller.compiled:
         loop, ref_deriv = _loop, reference.deriv
     else:
-        loop, ref_deriv = _LOOP_PYTHON, _resolved(reference.deriv, REFERENCE_SIGNATURE)
+        loop, ref_deriv = _python_loop_once(), _resolved(reference.deriv, REFERENCE_SIGNATURE)
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,

@@ -15,8 +15,14 @@ At each sample instant ``t_k = t0 + k T`` the engine
 
 The loop is one numba function compiled with an explicit signature and the on-disk cache; the
 controller and reference functions enter it as first-class function values
-(:data:`fahvctl.sim.controllers.CONTROLLER_FUNCTION_TYPE`), so a new controller does not
-recompile the engine.
+(:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller does not
+recompile the engine. Everything after the controller's update is one function,
+``_after_update`` (its pieces ``_check_sample``, ``_update_extremes``, ``_record_sample`` and
+``_rk4_plant_and_reference``), inlined into the compiled loop and called by the Python-level
+loop that runs plain-Python controllers, so both loops run the same arithmetic. The loop works
+on borrowed views of its buffers (:mod:`fahvctl.sim.borrow`: no reference counting per sample),
+allocates nothing per sample and releases the GIL, so :func:`simulate_many` can run it in
+threads.
 
 A non-finite value, or alpha, V or h leaving the parameter set's ``[alpha_min, alpha_max]``,
 ``[V_min, V_max]``, ``[h_min, h_max]``, stops the run at that sample: the result then has

@@ -20,17 +20,13 @@ Value kinds:
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import hashlib
 import math
 import re
-import tomllib
 from fractions import Fraction
-from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
 
-from fahvctl.errors import InputError
+from fahvctl.tomlfiles import TomlError, builtin_names, parse_toml, read_toml, suggest
 
 __all__ = [
     "SCHEMA",
@@ -114,8 +110,11 @@ OPTIONAL_SECTIONS = frozenset(
 _FRACTION = re.compile(r"\s*[+-]?\d{1,12}(\.\d{1,12})?(\s*/\s*\d{1,12})?\s*")
 
 
-class DesignError(InputError):
+class DesignError(TomlError):
     """A design file that cannot be used: names the file, the key and the problem.
+
+    A :class:`fahvctl.tomlfiles.TomlError` (one TOML path), hence an
+    :class:`fahvctl.errors.InputError`.
 
     Parameters
     ----------
@@ -125,14 +124,9 @@ class DesignError(InputError):
         Dotted key, e.g. ``velocity_surface.l1V`` (empty for a whole-file problem).
     problem : str
         What is wrong (one line).
+    allowed : str, optional
+        The allowed values or range.
     """
-
-    def __init__(self, path: str, key: str, problem: str):
-        self.path = str(path)
-        self.key = key if key.isprintable() else repr(key)  # keep the message on one line
-        self.problem = " ".join(str(problem).split())
-        where = f"{self.path}: {self.key}: " if key else f"{self.path}: "
-        super().__init__(where + self.problem)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -222,8 +216,7 @@ class Design:
 
 def builtin_designs() -> tuple[str, ...]:
     """Names of the design files shipped with fahvctl."""
-    files = resources.files("fahvctl.designs")
-    return tuple(sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".toml")))
+    return builtin_names("fahvctl.designs")
 
 
 def load_design(source: str | Path) -> Design:
@@ -250,27 +243,14 @@ def load_design(source: str | Path) -> Design:
     >>> d.l1V, str(d.a1h)
     (10.0, '3/7')
     """
-    if isinstance(source, str) and source in builtin_designs():
-        data = (resources.files("fahvctl.designs") / f"{source}.toml").read_bytes()
-        return _parse(data, f"builtin:{source}")
-    path = Path(source)
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        reason = exc.strerror or type(exc).__name__
-        raise DesignError(str(source), "", f"cannot read the file ({reason})") from None
-    return _parse(data, str(path))
+    toml = read_toml(source, package="fahvctl.designs", what="file", error_type=DesignError)
+    return _from_document(toml)
 
 
 def loads_design(text: str | bytes, origin: str = "<string>") -> Design:
     """Parse a design from TOML text; see :func:`load_design`."""
     data = text.encode("utf-8", "surrogatepass") if isinstance(text, str) else bytes(text)
     return _parse(data, origin)
-
-
-def _suggest(key: str, choices) -> str:
-    close = difflib.get_close_matches(str(key), list(choices), n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _value(origin: str, field: Field, raw):
@@ -303,19 +283,16 @@ def _value(origin: str, field: Field, raw):
 
 
 def _parse(data: bytes, origin: str) -> Design:
-    try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError:
-        raise DesignError(origin, "", "not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise DesignError(origin, "", f"not valid TOML ({exc})") from None
-    except RecursionError:
-        raise DesignError(origin, "", "not valid TOML (nested too deeply)") from None
+    return _from_document(parse_toml(data, origin, DesignError))
+
+
+def _from_document(toml) -> Design:
+    doc, origin = toml.data, toml.path
 
     all_keys = {f.key: f.section for f in SCHEMA}
     for section in doc:
         if section not in SECTIONS:
-            hint = _suggest(section, SECTIONS)
+            hint = suggest(section, SECTIONS)
             if not hint and section in all_keys:
                 hint = f" ({section!r} belongs in [{all_keys[section]}])"
             raise DesignError(origin, str(section), "unknown section" + hint)
@@ -337,7 +314,7 @@ def _parse(data: bytes, origin: str) -> Design:
         names = [f.key for f in fields]
         for key in table:
             if key not in names:
-                hint = _suggest(key, names)
+                hint = suggest(key, names)
                 if not hint and key in all_keys:
                     hint = f" ({key!r} belongs in [{all_keys[key]}])"
                 raise DesignError(origin, f"{section}.{key}", "unknown key" + hint)
@@ -351,7 +328,7 @@ def _parse(data: bytes, origin: str) -> Design:
             written[f"{section}.{f.key}"] = table[f.key]
     return Design(
         origin=origin,
-        sha256=hashlib.sha256(data).hexdigest(),
+        sha256=toml.sha256,
         written=MappingProxyType(written),
         **values,
     )

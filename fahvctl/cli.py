@@ -16,7 +16,6 @@ import importlib
 import sys
 
 from fahvctl.errors import FahvctlError
-from fahvctl.model.parameters import ParameterError
 
 __all__ = ["main", "COMMAND_MODULES"]
 
@@ -24,9 +23,18 @@ COMMAND_MODULES = ("report", "trim", "linearize", "validate", "simulate", "study
 """Subcommand modules, in the order ``fahvctl --help`` lists them."""
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line on stderr, with exit 2."""
+
+    def error(self, message):
+        """Print ``<prog>: <message> (see <prog> --help)`` and exit 2."""
+        text = " ".join(str(message).split())
+        self.exit(2, f"{self.prog}: {text} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser with every available subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="fahvctl",
         description="Control design for the flexible air-breathing hypersonic vehicle.",
     )
@@ -49,21 +57,23 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line; returns the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help, --version, or a usage error (one line, exit 2)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     try:
         return int(args.func(args) or 0)
-    except ParameterError as exc:
-        print(f"fahvctl {args.command}: parameter file error: {exc}", file=sys.stderr)
-        return 2
     except FahvctlError as exc:
-        print(f"fahvctl {args.command}: {exc}", file=sys.stderr)
+        text = " ".join(str(exc).split())
+        print(f"fahvctl {args.command}: {text}", file=sys.stderr)
         return exc.exit_code
     except KeyboardInterrupt:
         print(f"fahvctl {args.command}: interrupted", file=sys.stderr)
         return 130
     except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback
         print(
-            f"fahvctl {args.command}: internal error: {type(exc).__name__}: {exc}",
+            f"fahvctl {args.command}: internal error: {type(exc).__name__}: "
+            + " ".join(str(exc).split()),
             file=sys.stderr,
         )
         return 3

@@ -330,7 +330,10 @@ def test_cli_missing_file_and_bad_model_exit_2(tmp_path, capsys):
     assert "cannot read" in capsys.readouterr().err
     path = _write(tmp_path, _edit(TEXT, "model", 'model = "no-such-set"'))
     assert main(["validate", str(path)]) == 2
-    assert "parameter file error" in capsys.readouterr().err
+    # issue 9: ParameterError is an InputError now (no CLI special case, no "parameter file
+    # error" prefix); the one-line message still names the set and the problem.
+    err = capsys.readouterr().err
+    assert "no-such-set" in err and "not a built-in set" in err and err.count("\n") == 1
 
 
 def test_cli_relative_model_path(tmp_path, capsys):

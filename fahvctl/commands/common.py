@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import sys
 
-from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.model.parameters import VehicleParameters, builtin_sets, load_parameters
 
 __all__ = [
     "add_condition_arguments",
@@ -14,6 +15,7 @@ __all__ = [
     "model_from_args",
     "print_json",
     "finite_float",
+    "positive_int",
 ]
 
 
@@ -23,7 +25,10 @@ def add_model_argument(parser, default: str = "flexible") -> None:
         "--model",
         default=default,
         metavar="NAME|PATH",
-        help=f"parameter set: a built-in name or a TOML path (default: {default})",
+        help=(
+            f"parameter set: a built-in name ({', '.join(builtin_sets())}) or a TOML path "
+            f"(default: {default})"
+        ),
     )
 
 
@@ -37,10 +42,24 @@ def finite_float(text: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"not a number: {text!r}") from None
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not math.isfinite(value):
-        raise ValueError(f"must be finite: {text!r}")
+        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
     return value
+
+
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+positive_int.__name__ = "integer"
 
 
 finite_float.__name__ = "number"
@@ -55,10 +74,17 @@ def print_json(obj) -> None:
 def add_condition_arguments(parser) -> None:
     """Add the flight condition (``--velocity``, ``--altitude``, ``--gamma-deg``), ``--model``
     and ``--json``."""
-    parser.add_argument("--velocity", type=finite_float, required=True, help="airspeed [ft/s]")
-    parser.add_argument("--altitude", type=finite_float, required=True, help="altitude [ft]")
     parser.add_argument(
-        "--gamma-deg", type=finite_float, default=0.0, help="flight-path angle [deg]"
+        "--velocity", type=finite_float, required=True, help="airspeed [ft/s], in (0, 30000]"
+    )
+    parser.add_argument(
+        "--altitude", type=finite_float, required=True, help="altitude [ft], in [0, 300000]"
+    )
+    parser.add_argument(
+        "--gamma-deg",
+        type=finite_float,
+        default=0.0,
+        help="flight-path angle [deg], in (-90, 90) (default: 0 deg)",
     )
     add_model_argument(parser)
     parser.add_argument("--json", action="store_true", help="print JSON")

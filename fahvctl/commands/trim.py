@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from fahvctl.commands.checks import check_flight_condition, condition_outside_limits
 from fahvctl.commands.common import add_condition_arguments, model_from_args, print_json
 from fahvctl.model.trim import trim
 
@@ -15,8 +16,9 @@ def register(sub) -> None:
     p.set_defaults(func=run)
 
 
-def format_trim(tp) -> str:
-    """Human-readable trim summary."""
+def format_trim(tp, failure: str | None = None) -> str:
+    """Human-readable trim summary (``failure``: a reason to report it FAILED, e.g. a
+    condition outside the parameter set's limits)."""
     d = tp.as_dict()
     lines = [
         f"model        {tp.params.label()}",
@@ -29,22 +31,30 @@ def format_trim(tp) -> str:
         "eta          " + ", ".join(f"{v:.5f}" for v in d["eta"]),
         f"qbar         {d['dynamic_pressure']:9.2f} lbf/ft^2",
         f"residual     {tp.residual_norm:.2e} (scaled)",
-        f"status       {'OK' if tp.success else 'FAILED'}: {tp.message}",
+        f"status       {'OK' if tp.success and not failure else 'FAILED'}: "
+        + (f"{failure}; {tp.message}" if failure else tp.message),
     ]
     return "\n".join(lines)
 
 
 def run(args) -> int:
-    """Trim, print, and exit 1 if the trim failed."""
+    """Trim, print, and exit 1 if the trim failed or lies outside the set's V/h limits."""
+    check_flight_condition(args)
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, math.radians(args.gamma_deg), params)
+    outside = condition_outside_limits(tp)
     if args.json:
-        print_json(tp.as_dict())
+        doc = tp.as_dict()
+        doc["condition_within_limits"] = outside is None
+        if outside:
+            doc["success"] = False
+            doc["message"] = f"{outside}; {tp.message}"
+        print_json(doc)
     else:
-        print(format_trim(tp))
-    if not tp.success:
+        print(format_trim(tp, outside))
+    if not tp.success or outside:
         import sys
 
-        print(f"fahvctl trim: {tp.message}", file=sys.stderr)
+        print(f"fahvctl trim: {outside or tp.message}", file=sys.stderr)
         return 1
     return 0

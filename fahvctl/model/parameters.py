@@ -6,17 +6,19 @@ Two sets ship with the package (``fahvctl/model/data``):
 - ``flexible``: the same rigid coefficients plus a ganged canard and elastic coupling whose
   values are *illustrative* (not publicly available). Every report using it says so.
 
-A user's own file loads by path with :func:`load_parameters`. Errors name the file, the key
-and the problem (:class:`ParameterError`).
+A user's own file loads by path with :func:`load_parameters`. Errors name the file, the key,
+the problem and the allowed range, on one line (:class:`ParameterError`, a
+:class:`fahvctl.tomlfiles.TomlError` and so a :class:`fahvctl.errors.InputError`). A file is
+checked for form (keys, types, finiteness), for units (:data:`fahvctl.model.ranges.UNITS`), for
+physical ranges (:data:`fahvctl.model.ranges.RANGES`, ordered limits) and, last, by evaluating
+the physics on it (:mod:`fahvctl.model.sanity`), so a value that overflows the physics is
+refused here with its key named.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import hashlib
 import math
-import tomllib
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -25,6 +27,8 @@ from types import MappingProxyType
 import numpy as np
 
 from fahvctl.model import layout
+from fahvctl.model.ranges import RANGES, UNITS
+from fahvctl.tomlfiles import TomlError, TomlFile, check_range, parse_toml, suggest
 
 __all__ = [
     "STATUSES",
@@ -43,20 +47,6 @@ _ENTRY_FIELDS = ("value", "units", "status", "source")
 _TOP_LEVEL = ("meta",) + tuple(layout.SECTIONS)
 _META_FIELDS = {"name": True, "description": False, "source": False}
 _MODEL_SECTIONS = ("rigid", "engine", "structure", "canard", "coupling")
-_POSITIVE = (
-    "mass",
-    "inertia_yy",
-    "reference_area",
-    "mean_chord",
-    "rho0",
-    "scale_height",
-    "gravity",
-    "zeta_n",
-    "omega_n",
-    "omega_1",
-    "omega_2",
-    "omega_3",
-)
 _ORDERED = (
     ("Phi_min", "Phi_max"),
     ("delta_e_min", "delta_e_max"),
@@ -66,8 +56,11 @@ _ORDERED = (
 )
 
 
-class ParameterError(ValueError):
+class ParameterError(TomlError):
     """A parameter file that cannot be used, with the file, the key and the problem.
+
+    A :class:`fahvctl.tomlfiles.TomlError`, hence an :class:`fahvctl.errors.InputError`
+    (CLI exit 2).
 
     Parameters
     ----------
@@ -77,14 +70,9 @@ class ParameterError(ValueError):
         Dotted key, e.g. ``rigid.mass.value``.
     problem : str
         What is wrong.
+    allowed : str, optional
+        The allowed range or values.
     """
-
-    def __init__(self, path: str, key: str, problem: str):
-        self.path = str(path)
-        self.key = key
-        self.problem = problem
-        where = f"{self.path}: {key}: " if key else f"{self.path}: "
-        super().__init__(where + problem)
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -241,13 +229,18 @@ def builtin_sets() -> tuple[str, ...]:
     return tuple(sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".toml")))
 
 
-def load_parameters(source: str | Path = "flexible") -> VehicleParameters:
+def load_parameters(
+    source: str | Path = "flexible", *, check_physics: bool = True
+) -> VehicleParameters:
     """Load a vehicle parameter set by built-in name or by path.
 
     Parameters
     ----------
     source : str or Path
         A built-in name (see :func:`builtin_sets`) or a path to a TOML file.
+    check_physics : bool, optional
+        Evaluate the physics on the loaded set and refuse values that make it overflow
+        (:mod:`fahvctl.model.sanity`; default True).
 
     Returns
     -------
@@ -257,7 +250,9 @@ def load_parameters(source: str | Path = "flexible") -> VehicleParameters:
     ------
     ParameterError
         When the file is missing, is not TOML, or has an unknown, missing, mistyped or
-        non-finite entry. The message names the file, the key and the problem.
+        non-finite entry, units other than the key's, a value outside its physical range,
+        or values that make the physics overflow. The message names the file, the key, the
+        problem and the allowed range.
 
     Examples
     --------
@@ -276,30 +271,32 @@ def load_parameters(source: str | Path = "flexible") -> VehicleParameters:
             raise ParameterError(
                 text_source, "", f"no such file, and not a built-in set (built-in: {known})"
             )
-        data = path.read_bytes()
+        try:
+            data = path.read_bytes()
+        except OSError as exc:
+            raise ParameterError(
+                text_source, "", f"cannot read the parameter set ({exc.strerror})"
+            ) from None
         origin = str(path)
-    return _parse(data, origin)
+    params = _parse(data, origin)
+    if check_physics:
+        from fahvctl.model.sanity import physics_problem
+
+        problem = physics_problem(params)
+        if problem is not None:
+            raise ParameterError(origin, *problem)
+    return params
 
 
 def _parse(data: bytes, origin: str) -> VehicleParameters:
-    try:
-        doc = tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ParameterError(origin, "", f"not UTF-8 text ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(origin, "", f"not valid TOML ({exc})") from None
+    doc_file: TomlFile = parse_toml(data, origin, ParameterError)
+    doc = doc_file.data
 
-    for key in doc:
-        if key not in _TOP_LEVEL:
-            raise ParameterError(origin, key, "unknown section" + _suggest(key, _TOP_LEVEL))
+    doc_file.check_keys("", _TOP_LEVEL)
     meta = doc.get("meta")
     if not isinstance(meta, dict):
         raise ParameterError(origin, "meta", "missing [meta] table with at least 'name'")
-    for key in meta:
-        if key not in _META_FIELDS:
-            raise ParameterError(
-                origin, f"meta.{key}", "unknown key" + _suggest(key, _META_FIELDS)
-            )
+    doc_file.check_keys("meta", _META_FIELDS)
     for key, required in _META_FIELDS.items():
         if key not in meta:
             if required:
@@ -328,28 +325,33 @@ def _parse(data: bytes, origin: str) -> VehicleParameters:
             raise ParameterError(origin, section, "missing section")
         if not isinstance(table, dict):
             raise ParameterError(origin, section, "must be a table")
-        for key in table:
-            if key not in names:
-                raise ParameterError(
-                    origin, f"{section}.{key}", "unknown coefficient" + _suggest(key, names)
-                )
+        doc_file.check_keys(section, names, where="unknown coefficient")
         for name in names:
             if name not in table:
                 raise ParameterError(origin, f"{section}.{name}", "missing coefficient")
             coefficients[name] = _entry(origin, section, name, table[name])
 
-    for name in _POSITIVE:
-        if not coefficients[name].value > 0:
-            sec = coefficients[name].section
-            raise ParameterError(origin, f"{sec}.{name}.value", "must be positive")
+    for name, allowed in RANGES.items():
+        key = f"{coefficients[name].section}.{name}.value"
+        check_range(
+            coefficients[name].value,
+            lambda problem, rng, key=key: ParameterError(origin, key, problem, rng),
+            units="" if UNITS[name] == "1" else UNITS[name],
+            **allowed.as_kwargs(),
+        )
     for lo, hi in _ORDERED:
         if not coefficients[lo].value < coefficients[hi].value:
-            raise ParameterError(origin, f"limits.{lo}", f"must be below limits.{hi}")
+            raise ParameterError(
+                origin,
+                f"limits.{lo}.value",
+                f"must be below limits.{hi} ({coefficients[hi].value:g}), "
+                f"got {coefficients[lo].value:g}",
+            )
 
     return VehicleParameters(
         name=meta["name"],
         origin=origin,
-        sha256=hashlib.sha256(data).hexdigest(),
+        sha256=doc_file.sha256,
         description=meta.get("description", ""),
         coefficients=MappingProxyType(coefficients),
         absent_sections=tuple(absent),
@@ -366,8 +368,12 @@ def _entry(origin: str, section: str, name: str, raw) -> Coefficient:
         )
     for field in raw:
         if field not in _ENTRY_FIELDS:
+            hint = suggest(field, _ENTRY_FIELDS)
             raise ParameterError(
-                origin, f"{key}.{field}", "unknown field" + _suggest(field, _ENTRY_FIELDS)
+                origin,
+                f"{key}.{field}",
+                "unknown field" + hint,
+                None if hint else ", ".join(_ENTRY_FIELDS),
             )
     for field in _ENTRY_FIELDS:
         if field not in raw:
@@ -386,6 +392,14 @@ def _entry(origin: str, section: str, name: str, raw) -> Coefficient:
         raise ParameterError(
             origin, f"{key}.status", f"must be one of {', '.join(STATUSES)}, got {raw['status']!r}"
         )
+    expected = UNITS[name]
+    if " ".join(raw["units"].split()) != expected:
+        raise ParameterError(
+            origin,
+            f"{key}.units",
+            f"units {raw['units']!r} do not match the key's units",
+            repr(expected),
+        )
     return Coefficient(
         name=name,
         section=section,
@@ -394,8 +408,3 @@ def _entry(origin: str, section: str, name: str, raw) -> Coefficient:
         status=raw["status"],
         source=raw["source"],
     )
-
-
-def _suggest(key: str, choices) -> str:
-    close = difflib.get_close_matches(str(key), list(choices), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""

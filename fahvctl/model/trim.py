@@ -17,6 +17,7 @@ from types import MappingProxyType
 import numpy as np
 from scipy.optimize import least_squares
 
+from fahvctl.errors import InputError
 from fahvctl.model import physics
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 
@@ -217,9 +218,9 @@ def trim(
     p = resolve_parameters(params)
     for label, value in (("velocity", velocity), ("altitude", altitude), ("gamma", gamma)):
         if not math.isfinite(value):
-            raise ValueError(f"{label} must be finite, got {value!r}")
+            raise InputError(f"trim: {label} must be finite, got {value!r}")
     if velocity <= 0:
-        raise ValueError(f"velocity must be positive, got {velocity!r} ft/s")
+        raise InputError(f"trim: velocity must be positive, got {velocity!r} ft/s")
     vec = p.vector
     scale = _scales(p, velocity, altitude)
     u = np.empty(2)

@@ -4,16 +4,15 @@ A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the initial 
 the prefiltered V and h steps and the duration), an optional ``[uncertainty]`` table of
 signed percentages applied to the truth model's coefficients (the controllers are designed
 on the nominal set), and optional ``[[faults]]`` entries (channel ``"Phi_c"``,
-``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.sim.actuators.Fault`). Errors are
-:class:`fahvctl.errors.InputError` naming the file and the key.
+``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.sim.actuators.Fault`; each
+kind's required keys are :data:`_FAULT_REQUIRED`). Files are read through
+:mod:`fahvctl.tomlfiles`; errors are :class:`ScenarioError` (an
+:class:`fahvctl.errors.InputError`) naming the file, the key and the allowed range.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import math
-import tomllib
 from pathlib import Path
 from types import MappingProxyType
 
@@ -21,8 +20,9 @@ from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
 from fahvctl.sim.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
 from fahvctl.sim.references import Reference, prefilter_reference
+from fahvctl.tomlfiles import TomlError, TomlFile, read_toml, suggest
 
-__all__ = ["SCENARIO_DIR", "Scenario", "builtin_scenarios", "load_scenario"]
+__all__ = ["SCENARIO_DIR", "Scenario", "ScenarioError", "builtin_scenarios", "load_scenario"]
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "data"
 """Folder of the built-in scenario files."""
@@ -150,14 +150,22 @@ def builtin_scenarios() -> tuple[str, ...]:
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 
-def _err(path, key, problem) -> InputError:
-    return InputError(" ".join(f"{path}: {key}: {problem}".split()))
+class ScenarioError(TomlError):
+    """A scenario file that cannot be used (file, key, problem, allowed range; exit 2)."""
 
 
-def _number(path, key, raw) -> float:
-    if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
-        raise _err(path, key, f"expected a finite number, got {raw!r}")
-    return float(raw)
+_FAULT_REQUIRED = {
+    "none": (),
+    "loss_of_effectiveness": ("t_fault", "effectiveness"),
+    "stuck": ("t_fault",),
+    "float": ("t_fault",),
+    "bias": ("t_fault", "bias"),
+    "ramp": ("t_fault", "effectiveness", "duration"),
+}
+"""Keys each fault kind needs: without them the fault would silently do nothing."""
+
+_MAX_HORIZON = 1e5
+"""Longest scenario horizon [s] (about 28 h of flight)."""
 
 
 def load_scenario(source: str | Path) -> Scenario:
@@ -166,7 +174,9 @@ def load_scenario(source: str | Path) -> Scenario:
     Raises
     ------
     fahvctl.errors.InputError
-        Unknown name, unreadable or malformed file, missing or bad key.
+        Unknown name, unreadable or malformed file, missing or bad key, a value outside
+        its range (a :class:`ScenarioError`, one line naming the file, the key and the
+        allowed range).
 
     Examples
     --------
@@ -178,86 +188,91 @@ def load_scenario(source: str | Path) -> Scenario:
     if path.suffix != ".toml":
         path = SCENARIO_DIR / f"{source}.toml"
         if not path.exists():
-            raise InputError(
-                f"unknown scenario {source!r}; built-in: {', '.join(builtin_scenarios())}"
+            names = builtin_scenarios()
+            raise ScenarioError(
+                str(source),
+                "",
+                "unknown scenario" + suggest(source, names),
+                "built-in: " + ", ".join(names),
             )
-    try:
-        raw = path.read_bytes()
-        data = tomllib.loads(raw.decode("utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read scenario: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(" ".join(f"{path}: not valid TOML: {exc}".split())) from None
-    unknown = sorted(set(data) - {"meta", "maneuver", "uncertainty", "faults"})
-    if unknown:
-        raise _err(path, unknown[0], "unknown section")
-    meta = data.get("meta", {})
-    if not isinstance(meta.get("name"), str):
-        raise _err(path, "meta.name", "missing string")
-    man = data.get("maneuver")
-    if not isinstance(man, dict):
-        raise _err(path, "[maneuver]", "missing section")
+    doc = read_toml(path, what="scenario", error_type=ScenarioError)
+    data = doc.data
+    doc.check_keys("", ("meta", "maneuver", "uncertainty", "faults"))
+    meta = doc.section("meta", required=False)
+    doc.string("meta", "name")
+    doc.section("maneuver")
+    doc.check_keys("maneuver", _MANEUVER)
     values = {}
+    ranges = {
+        "velocity": {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"},
+        "altitude": {"low": 0.0, "high": 300000.0, "units": "ft"},
+        "delta_velocity": {"low": -10000.0, "high": 10000.0, "units": "ft/s"},
+        "delta_altitude": {"low": -100000.0, "high": 100000.0, "units": "ft"},
+        "omega": {"low": 0.0, "high": 1000.0, "low_open": True, "units": "rad/s"},
+        "zeta": {"low": 0.0, "high": 100.0, "low_open": True},
+        "t_final": {"low": 0.0, "high": _MAX_HORIZON, "low_open": True, "units": "s"},
+    }
     for key, kind in _MANEUVER.items():
-        if key not in man:
-            raise _err(path, f"maneuver.{key}", "missing key")
         if kind is str:
-            if not isinstance(man[key], str):
-                raise _err(path, f"maneuver.{key}", "expected a string")
-            values[key] = man[key]
+            values[key] = doc.string("maneuver", key)
         else:
-            values[key] = _number(path, f"maneuver.{key}", man[key])
-    extra = sorted(set(man) - set(_MANEUVER))
-    if extra:
-        raise _err(path, f"maneuver.{extra[0]}", "unknown key")
-    for key in ("velocity", "altitude", "omega", "zeta", "t_final"):
-        if not values[key] > 0:
-            raise _err(path, f"maneuver.{key}", "must be positive")
-    unc = data.get("uncertainty", {})
-    if not isinstance(unc, dict):
-        raise _err(path, "[uncertainty]", "not a table")
-    uncertainty = {k: _number(path, f"uncertainty.{k}", v) for k, v in unc.items()}
-    for k, v in uncertainty.items():
-        if v <= -100:
-            raise _err(path, f"uncertainty.{k}", "a change of -100 % or less flips or zeroes it")
+            values[key] = doc.number("maneuver", key, **ranges[key])
+    unc = doc.section("uncertainty", required=False)
+    uncertainty = {
+        k: doc.number("uncertainty", k, low=-100.0, high=1000.0, low_open=True, units="%")
+        for k in unc
+    }
     faults = []
     raw_faults = data.get("faults", [])
     if not isinstance(raw_faults, list):
-        raise _err(path, "faults", "expected [[faults]] entries")
+        raise doc.error("faults", "expected [[faults]] entries")
     for i, f in enumerate(raw_faults):
         where = f"faults[{i}]"
         if not isinstance(f, dict):
-            raise _err(path, where, "not a table")
-        bad = sorted(set(f) - set(_FAULT_KEYS))
-        if bad:
-            raise _err(path, f"{where}.{bad[0]}", f"unknown key (expected {list(_FAULT_KEYS)})")
-        channel = f.get("channel")
-        if channel not in _CHANNELS:
-            raise _err(path, f"{where}.channel", f"must be one of {_CHANNELS}, got {channel!r}")
-        kind = f.get("kind")
-        if kind not in FAULT_KINDS:
-            raise _err(path, f"{where}.kind", f"must be one of {FAULT_KINDS}, got {kind!r}")
+            raise doc.error(where, "not a table")
+        entry = TomlFile(doc.path, {where: f}, doc.sha256, ScenarioError)  # reads faults[i].key
+        entry.check_keys(where, _FAULT_KEYS)
+        channel = entry.choice(where, "channel", _CHANNELS)
+        kind = entry.choice(where, "kind", FAULT_KINDS)
+        for key in _FAULT_REQUIRED[kind]:
+            if key not in f:
+                raise doc.error(
+                    f"{where}.{key}",
+                    f"missing: a {kind!r} fault needs {', '.join(_FAULT_REQUIRED[kind])}",
+                )
+        limits = {
+            "t_fault": {"low": 0.0, "high": _MAX_HORIZON, "units": "s"},
+            "effectiveness": {"low": 0.0, "high": 1.0},
+            "bias": {"low": -10.0, "high": 10.0},
+            "duration": {"low": 0.0, "high": _MAX_HORIZON, "units": "s"},
+        }
+        if kind == "ramp":
+            limits["duration"]["low_open"] = True
         fields = {
-            k: _number(path, f"{where}.{k}", f[k])
+            k: entry.number(where, k, **limits[k])
             for k in ("t_fault", "effectiveness", "bias", "duration")
             if k in f
         }
         try:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:
-            raise _err(path, where, str(exc)) from None
+            raise doc.error(where, str(exc)) from None
     try:
-        load_parameters(values["model"]).with_values(**dict.fromkeys(uncertainty, 1.0))
-    except KeyError as exc:
-        raise _err(path, "uncertainty", str(exc)) from None
-    except Exception as exc:  # noqa: BLE001 - a bad parameter-set name, reported as input
-        raise _err(path, "maneuver.model", str(exc)) from None
+        base = load_parameters(values["model"])
+    except InputError as exc:
+        raise doc.error("maneuver.model", str(exc)) from None
+    for k in uncertainty:
+        if k not in base.coefficients:
+            raise doc.error(
+                f"uncertainty.{k}",
+                "not a coefficient of the model" + suggest(k, base.coefficients),
+            )
     return Scenario(
         name=meta["name"],
         description=str(meta.get("description", "")),
         uncertainty=MappingProxyType(uncertainty),
         faults=tuple(faults),
         origin=str(path),
-        sha256=hashlib.sha256(raw).hexdigest(),
+        sha256=doc.sha256,
         **values,
     )

@@ -1,0 +1,172 @@
+"""The command line's validation layer: every argument is checked before any work starts.
+
+Each check raises :class:`fahvctl.errors.InputError` (exit 2) with one line naming the
+argument, the problem and the allowed range, e.g.::
+
+    --t-final: must be >= 0.001, got 0.0005 (allowed: at least one sample of 0.001 s)
+
+Ranges are stated once, here: :data:`VELOCITY`, :data:`ALTITUDE`, ... A horizon must hold at
+least one sample and at most :data:`MAX_SAMPLES`; a horizon that is not a whole number of
+samples is rounded to the nearest one, with a note on stderr (never silently).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from fahvctl.errors import InputError
+from fahvctl.tomlfiles import check_range
+
+__all__ = [
+    "ALTITUDE",
+    "GAMMA_DEG",
+    "MAX_SAMPLES",
+    "SAMPLE_TIME",
+    "VELOCITY",
+    "argument",
+    "check_flight_condition",
+    "check_horizon",
+    "condition_outside_limits",
+]
+
+VELOCITY = {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"}
+"""Airspeed range [ft/s] (positive; 30,000 ft/s is about Mach 30 at 85 kft)."""
+ALTITUDE = {"low": 0.0, "high": 300000.0, "units": "ft"}
+"""Altitude range [ft]."""
+GAMMA_DEG = {"low": -90.0, "high": 90.0, "low_open": True, "high_open": True, "units": "deg"}
+"""Flight-path angle range [deg]."""
+DELTA_VELOCITY = {"low": -10000.0, "high": 10000.0, "units": "ft/s"}
+"""Airspeed step range [ft/s]."""
+DELTA_ALTITUDE = {"low": -100000.0, "high": 100000.0, "units": "ft"}
+"""Altitude step range [ft]."""
+SAMPLE_TIME = {"low": 0.0, "high": 1.0, "low_open": True, "units": "s"}
+"""Controller sample time range [s]."""
+MAX_HORIZON = 1e5
+"""Longest horizon [s]."""
+MAX_SAMPLES = 2_000_000
+"""Most samples in one run (200 s at 0.1 ms). The seed studies record every sample, so this
+bounds each run's memory (a few hundred MB) and time."""
+MAX_SUBSTEPS = 1000
+"""Most RK4 steps per sample."""
+
+
+def argument(name: str, value: float, **limits) -> float:
+    """``value`` if it lies in range, else an :class:`InputError` naming argument ``name``.
+
+    Examples
+    --------
+    >>> argument("--velocity", 7710.0, **VELOCITY)
+    7710.0
+    """
+    if not math.isfinite(value):
+        raise InputError(f"{name}: must be finite, got {value!r}")
+
+    def error(problem, allowed):
+        return InputError(f"{name}: {problem} (allowed: {allowed})")
+
+    return check_range(value, error, **limits)
+
+
+def check_flight_condition(args) -> None:
+    """Check ``--velocity``, ``--altitude`` and ``--gamma-deg`` where present."""
+    for flag, attr, limits in (
+        ("--velocity", "velocity", VELOCITY),
+        ("--altitude", "altitude", ALTITUDE),
+        ("--gamma-deg", "gamma_deg", GAMMA_DEG),
+        ("--dv", "dv", DELTA_VELOCITY),
+        ("--dh", "dh", DELTA_ALTITUDE),
+    ):
+        value = getattr(args, attr, None)
+        if value is not None:
+            argument(flag, value, **limits)
+
+
+def check_horizon(
+    t_final: float,
+    sample_time: float,
+    *,
+    name: str = "--t-final",
+    sample_name: str = "--sample-time",
+    sample_scale: float = 1.0,
+    sample_units: str = "s",
+    note=None,
+) -> float:
+    """Check a horizon against a sample time; return it rounded to a whole number of samples.
+
+    Parameters
+    ----------
+    t_final : float
+        Horizon [s].
+    sample_time : float
+        Sample time [s].
+    name, sample_name : str
+        Argument names for messages.
+    sample_scale, sample_units : float, str
+        How ``sample_name`` is written (``1e3``, ``"ms"`` for ``--sample-time-ms``).
+    note : callable, optional
+        Receives the rounding note (default: printed to stderr).
+
+    Returns
+    -------
+    float
+        ``n * sample_time`` with ``n = round(t_final / sample_time)`` samples.
+
+    Raises
+    ------
+    InputError
+        Non-positive or too long a horizon, a sample time out of range, less than one
+        sample, or more than :data:`MAX_SAMPLES` samples.
+    """
+    argument(name, t_final, low=0.0, high=MAX_HORIZON, low_open=True, units="s")
+    scaled = {
+        "low": 0.0,
+        "high": SAMPLE_TIME["high"] * sample_scale,
+        "low_open": True,
+        "units": sample_units,
+    }
+    argument(sample_name, sample_time * sample_scale, **scaled)
+    if t_final < sample_time * (1 - 1e-9):
+        raise InputError(
+            f"{name}: {t_final:g} s is shorter than one sample "
+            f"(allowed: at least {sample_name} = {sample_time * sample_scale:g} {sample_units})"
+        )
+    ratio = t_final / sample_time
+    if ratio > MAX_SAMPLES:
+        raise InputError(
+            f"{sample_name}: {sample_time * sample_scale:g} {sample_units} gives "
+            f"{ratio:.3g} samples over {t_final:g} s (allowed: at most {MAX_SAMPLES:,} "
+            f"samples, i.e. {sample_name} >= {t_final / MAX_SAMPLES * sample_scale:g} "
+            f"{sample_units})"
+        )
+    n = max(1, round(ratio))
+    rounded = n * sample_time
+    if abs(rounded - t_final) > 1e-9 * max(t_final, sample_time):
+        text = (
+            f"note: {name} {t_final:g} s is not a whole number of samples of "
+            f"{sample_time * sample_scale:g} {sample_units}; rounded to {rounded:.10g} s "
+            f"({n} samples)"
+        )
+        (note or (lambda t: print(t, file=sys.stderr)))(text)
+    return rounded
+
+
+def condition_outside_limits(tp) -> str | None:
+    """A reason when a trim's V or h lies outside its parameter set's trusted limits.
+
+    The fits are trusted over ``[V_min, V_max]`` x ``[h_min, h_max]`` of the parameter file;
+    a trim outside them is reported as a failure (exit 1), whatever its residual.
+    """
+    p = tp.params
+    outside = []
+    for label, value, lo, hi, units in (
+        ("V", tp.velocity, p["V_min"], p["V_max"], "ft/s"),
+        ("h", tp.altitude, p["h_min"], p["h_max"], "ft"),
+    ):
+        if not lo <= value <= hi:
+            outside.append(
+                f"{label} = {value:g} {units} is outside the parameter set's limits "
+                f"[{lo:g}, {hi:g}] {units} (limits.{label}_min, limits.{label}_max of "
+                f"{p.origin})"
+            )
+    return "; ".join(outside) or None

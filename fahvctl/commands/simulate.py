@@ -5,7 +5,13 @@ from __future__ import annotations
 import math
 import sys
 
-from fahvctl.commands.common import add_model_argument, finite_float, model_from_args, print_json
+from fahvctl.commands.common import (
+    add_model_argument,
+    finite_float,
+    model_from_args,
+    positive_int,
+    print_json,
+)
 
 
 def register(sub) -> None:
@@ -13,27 +19,63 @@ def register(sub) -> None:
     p = sub.add_parser(
         "simulate", help="sampled-data closed-loop run (LQR-with-integral test controller)"
     )
-    p.add_argument("--velocity", type=finite_float, default=7846.4, help="trim airspeed [ft/s]")
-    p.add_argument("--altitude", type=finite_float, default=85000.0, help="trim altitude [ft]")
-    p.add_argument("--dv", type=finite_float, default=100.0, help="airspeed step [ft/s]")
-    p.add_argument("--dh", type=finite_float, default=1000.0, help="altitude step [ft]")
-    p.add_argument("--t-final", type=finite_float, default=200.0, help="duration [s]")
-    p.add_argument("--sample-time", type=finite_float, default=1e-3, help="control period [s]")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
-    p.add_argument("--record-every", type=int, default=10, help="decimation of the record")
+    # Controller: the LQR-with-integral test design. CONTROLLER REGISTRY: when the design
+    # registry lands (issue 9), a --controller argument listing fahvctl.designs.names() goes
+    # here, with its default.
+    f = finite_float
+    p.add_argument(
+        "--velocity", type=f, default=7846.4, help="trim airspeed [ft/s] (default: 7846.4 ft/s)"
+    )
+    p.add_argument(
+        "--altitude", type=f, default=85000.0, help="trim altitude [ft] (default: 85000 ft)"
+    )
+    p.add_argument("--dv", type=f, default=100.0, help="airspeed step [ft/s] (default: 100 ft/s)")
+    p.add_argument("--dh", type=f, default=1000.0, help="altitude step [ft] (default: 1000 ft)")
+    p.add_argument(
+        "--t-final",
+        type=f,
+        default=200.0,
+        help="duration [s], at least one sample; rounded to whole samples with a note "
+        "(default: 200 s)",
+    )
+    p.add_argument(
+        "--sample-time",
+        type=f,
+        default=1e-3,
+        help="control period [s], in (0, 1] (default: 0.001 s)",
+    )
+    p.add_argument(
+        "--substeps",
+        type=positive_int,
+        default=1,
+        help="RK4 steps per sample, 1 to 1000 (default: 1)",
+    )
+    p.add_argument(
+        "--record-every",
+        type=positive_int,
+        default=10,
+        help="record every Nth sample (default: 10 samples)",
+    )
     p.add_argument(
         "--loss-of-effectiveness",
-        type=finite_float,
+        type=f,
         default=None,
         metavar="E",
-        help="seed fault: effectiveness E on both channels from --fault-time on",
+        help="seed fault: effectiveness E in [0, 1] on both channels from --fault-time on "
+        "(default: no fault)",
     )
-    p.add_argument("--fault-time", type=finite_float, default=100.0, help="fault onset [s]")
+    p.add_argument(
+        "--fault-time",
+        type=f,
+        default=None,
+        help="fault onset [s], in [0, --t-final]; only with --loss-of-effectiveness "
+        "(default: 100 s)",
+    )
     p.add_argument(
         "--schedule-qbar", action="store_true", help="schedule the elevator gain on qbar"
     )
     add_model_argument(p)
-    p.add_argument("--save", metavar="PATH", help="write the result as .npz")
+    p.add_argument("--save", metavar="PATH", help="write the result as .npz (default: not saved)")
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
 
@@ -60,6 +102,7 @@ def summary(result) -> dict:
 
 def run(args) -> int:
     """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
+    from fahvctl.commands import checks
     from fahvctl.designs.lqr_integral import design
     from fahvctl.errors import InputError
     from fahvctl.model.trim import trim
@@ -67,12 +110,23 @@ def run(args) -> int:
     from fahvctl.sim.engine import simulate
     from fahvctl.sim.references import prefilter_reference
 
-    if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:
-        raise InputError("--sample-time must be positive; --substeps, --record-every >= 1")
+    checks.check_flight_condition(args)
+    t_final = checks.check_horizon(args.t_final, args.sample_time)
+    checks.argument("--substeps", args.substeps, low=1, high=checks.MAX_SUBSTEPS)
+    if args.loss_of_effectiveness is None:
+        if args.fault_time is not None:
+            raise InputError("--fault-time: given without a fault (allowed: only with "
+                             "--loss-of-effectiveness E)")  # fmt: skip
+    else:
+        checks.argument("--loss-of-effectiveness", args.loss_of_effectiveness, low=0.0, high=1.0)
+        if args.fault_time is None:
+            args.fault_time = 100.0
+        checks.argument("--fault-time", args.fault_time, low=0.0, high=t_final, units="s")
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, 0.0, params)
-    if not tp.success:
-        print(f"fahvctl simulate: {tp.message}", file=sys.stderr)
+    outside = checks.condition_outside_limits(tp)
+    if not tp.success or outside:
+        print(f"fahvctl simulate: {outside or tp.message}", file=sys.stderr)
         return 1
     ctrl = design(tp, schedule_dynamic_pressure=args.schedule_qbar)
     ref = prefilter_reference(
@@ -88,7 +142,7 @@ def run(args) -> int:
         ctrl,
         ref,
         x0=tp,
-        t_final=args.t_final,
+        t_final=t_final,
         sample_time=args.sample_time,
         substeps=args.substeps,
         record_every=args.record_every,

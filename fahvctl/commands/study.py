@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import shlex
 import sys
 import time
 from pathlib import Path
 
+from fahvctl.commands import checks
 from fahvctl.commands.common import finite_float
 from fahvctl.errors import InputError
 
@@ -22,18 +25,19 @@ def register(sub) -> None:
         "--fault-location",
         choices=("actuator", "virtual_input"),
         default="actuator",
-        help="where E acts: the physical actuators (default) or the paper's U = B u",
+        help="where E acts: the physical actuators or the paper's U = B u (default: actuator)",
     )
     s.add_argument(
         "--compare-model",
         default="parker2007-rigid",
         metavar="NAME|PATH",
-        help="second parameter set to run and compare (default parker2007-rigid; 'none')",
+        help="second parameter set to run and compare, a built-in name or a path, or 'none' "
+        "(default: parker2007-rigid)",
     )
     s.add_argument(
         "--no-regularization-sweep",
         action="store_true",
-        help="skip the s/||s|| regularization sweep",
+        help="skip the s/||s|| regularization sweep (default: run it)",
     )
     s.set_defaults(func=run_seed)
 
@@ -44,48 +48,110 @@ def register(sub) -> None:
     t.add_argument(
         "--sample-times-ms",
         default="4,2,1.5,1,0.5,0.25",
-        help="comma-separated controller sample times [ms] (default 4,2,1.5,1,0.5,0.25)",
+        help="comma-separated controller sample times [ms], each in (0, 1000] and giving at "
+        f"most {checks.MAX_SAMPLES:,} samples over --t-final (default: 4,2,1.5,1,0.5,0.25 ms)",
     )
     t.add_argument(
         "--variants",
         default="paper,calibrated",
-        help="comma-separated: paper (the paper's law), calibrated (trim-offset chain)",
+        help="comma-separated: paper (the paper's law), calibrated (trim-offset chain) "
+        "(default: paper,calibrated)",
     )
     t.set_defaults(func=run_sample_time)
 
 
 def _common(p, sample_time: bool = True) -> None:
+    from fahvctl.designs.smc_design import builtin_designs
+    from fahvctl.model.parameters import builtin_sets
+
     p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument("--model", default="flexible", metavar="NAME|PATH", help="truth model")
-    p.add_argument("--design", default="wang2013", metavar="PATH", help="SMC design file")
-    p.add_argument("--t-final", type=finite_float, default=200.0, help="horizon [s]")
+    p.add_argument(
+        "--model",
+        default="flexible",
+        metavar="NAME|PATH",
+        help=f"truth model: a built-in name ({', '.join(builtin_sets())}) or a path "
+        "(default: flexible)",
+    )
+    p.add_argument(
+        "--design",
+        default="wang2013",
+        metavar="NAME|PATH",
+        help="SMC design file: a built-in name "
+        f"({', '.join(n for n in builtin_designs() if n == 'wang2013')}) or a path; it must "
+        "pass `fahvctl validate`, and its [operating_point] V and h set the trim "
+        "(default: wang2013)",
+    )
+    p.add_argument(
+        "--allow-invalid-design",
+        action="store_true",
+        help="run a design that fails `fahvctl validate` (the report says so; default: refuse)",
+    )
+    p.add_argument(
+        "--t-final",
+        type=finite_float,
+        default=200.0,
+        help="horizon [s], at least one sample; rounded to whole samples with a note "
+        "(default: 200 s)",
+    )
     if sample_time:
         p.add_argument(
-            "--sample-time-ms", type=finite_float, default=1.0, help="controller period [ms]"
+            "--sample-time-ms",
+            type=finite_float,
+            default=1.0,
+            help="controller period [ms], in (0, 1000] (default: 1 ms)",
         )
     p.add_argument(
         "--prefilter",
         choices=("second-order", "fifth-order"),
         default="second-order",
-        help="the seed's second-order prefilter (default) or the smoother fifth-order one",
+        help="the seed's second-order prefilter or the smoother fifth-order one "
+        "(default: second-order)",
     )
 
 
-def _check(args) -> None:
-    if args.t_final <= 0:
-        raise InputError(f"--t-final must be positive, got {args.t_final}")
-    if getattr(args, "sample_time_ms", 1.0) <= 0:
-        raise InputError("--sample-time-ms must be positive")
-    from fahvctl.designs.smc_design import load_design
+def _check(args, sample_times=None) -> tuple[str, ...]:
+    """Check every argument and file before any run; return the notes for the report.
+
+    Sets ``args.t_final`` to whole samples (with a note) and ``args.operating_point`` to the
+    design's ``(velocity, altitude)``.
+    """
+    from fahvctl.studies.design_check import check_study_design
+
+    if sample_times is None:
+        sample_times = [args.sample_time_ms * 1e-3]
+    horizons = {
+        checks.check_horizon(
+            args.t_final,
+            T,
+            sample_name="--sample-time-ms"
+            if hasattr(args, "sample_time_ms")
+            else "--sample-times-ms",
+            sample_scale=1e3,
+            sample_units="ms",
+        )
+        for T in sample_times
+    }
+    if len(horizons) == 1:
+        args.t_final = horizons.pop()
     from fahvctl.model.parameters import load_parameters
 
     load_parameters(args.model)  # fail early, with the loader's message
-    load_design(args.design)
+    other = getattr(args, "compare_model", "none")
+    models = [args.model] + ([other] if other.lower() != "none" else [])
+    for m in models[1:]:
+        load_parameters(m)
+    design_check = check_study_design(
+        args.design, models=models, allow_invalid=args.allow_invalid_design
+    )
+    args.operating_point = (design_check.velocity, design_check.altitude)
+    for note in design_check.notes:
+        print(f"fahvctl study: note: {note}", file=sys.stderr)
+    return design_check.notes
 
 
 def run_seed(args) -> int:
     """Run the seed study and write its outputs."""
-    _check(args)
+    notes = _check(args)
     from fahvctl.studies import seed as study
     from fahvctl.studies.report import write_seed_study
 
@@ -99,12 +165,16 @@ def run_seed(args) -> int:
         fault_location=args.fault_location,
         other_model=other,
     )
+    velocity, altitude = args.operating_point  # the design's [operating_point]
+    cases = [dataclasses.replace(c, velocity=velocity, altitude=altitude) for c in cases]
     sweep = [] if args.no_regularization_sweep else study.regularization_cases(cases[0])
     t0 = time.perf_counter()
     print(f"fahvctl study seed: {len(cases) + len(sweep)} runs -> {args.out}", file=sys.stderr)
     results = study.run_cases(cases + sweep)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_seed_study(args.out, results[: len(cases)], results[len(cases) :], command)
+    doc = write_seed_study(
+        args.out, results[: len(cases)], results[len(cases) :], command, notes=notes
+    )
     _summary(doc, args.out, time.perf_counter() - t0)
     return 0
 
@@ -122,7 +192,6 @@ def _summary(doc, out, seconds) -> None:
 
 def run_sample_time(args) -> int:
     """Run the sample-time study."""
-    _check(args)
     from fahvctl.studies import seed as study
     from fahvctl.studies.report import write_sample_time_study
 
@@ -132,13 +201,26 @@ def run_sample_time(args) -> int:
         raise InputError(
             f"--sample-times-ms: not a list of numbers: {args.sample_times_ms!r}"
         ) from None
-    if not times or any(not T > 0 for T in times):
-        raise InputError("--sample-times-ms: every sample time must be positive")
+    if not times or any(not (math.isfinite(T) and T > 0) for T in times):
+        raise InputError(
+            f"--sample-times-ms: every sample time must be positive and finite, got "
+            f"{args.sample_times_ms!r} (allowed: (0, 1000] ms each)"
+        )
+    if len(set(times)) != len(times) or len(times) > 20:
+        raise InputError(
+            f"--sample-times-ms: {args.sample_times_ms!r} (allowed: at most 20, all different)"
+        )
     offsets = {"paper": "none", "calibrated": "trim"}
     variants = [v.strip() for v in args.variants.split(",") if v.strip()]
     for v in variants:
         if v not in offsets:
             raise InputError(f"--variants: unknown variant {v!r} (known: paper, calibrated)")
+    if not variants or len(set(variants)) != len(variants):
+        raise InputError(
+            f"--variants: {args.variants!r} (allowed: paper and/or calibrated, each once)"
+        )
+    notes = _check(args, times)
+    velocity, altitude = args.operating_point  # the design's [operating_point]
     cases = []
     for v in variants:
         base = study.SeedCase(
@@ -148,13 +230,15 @@ def run_sample_time(args) -> int:
             t_final=args.t_final,
             prefilter=args.prefilter,
             chain_offset=offsets[v],
+            velocity=velocity,
+            altitude=altitude,
         )
         cases += study.sample_time_cases(base, times)
     print(f"fahvctl study sample-time: {len(cases)} runs -> {args.out}", file=sys.stderr)
     results = study.run_cases(cases)
     rows = study.sample_time_table(results)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_sample_time_study(args.out, results, rows, command)
+    doc = write_sample_time_study(args.out, results, rows, command, notes=notes)
     print(f"wrote {args.out}/report.md, sample_time.json, sample_time.csv, sample_time.png")
     for r in rows:
         status = "ok" if r["success"] else "diverged"

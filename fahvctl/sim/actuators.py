@@ -32,11 +32,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit
 
+from fahvctl.errors import InputError
 from fahvctl.model import physics
 from fahvctl.model._iolin_generated import io_chain_into
 from fahvctl.model.parameters import VehicleParameters
@@ -62,6 +64,16 @@ FAULT_KINDS = ("none", "loss_of_effectiveness", "stuck", "float", "bias", "ramp"
 """Fault kinds, in the order of their integer codes in the compiled table."""
 
 FAULT_LOCATIONS = ("actuator", "virtual_input")
+
+FAULT_REQUIRED = MappingProxyType(
+    {
+        "loss_of_effectiveness": ("effectiveness",),
+        "bias": ("bias",),
+        "ramp": ("effectiveness", "duration"),
+    }
+)
+"""Values each fault kind needs; without them the fault would silently do nothing (the
+others default to E = 1, no bias, no duration)."""
 
 # columns of the compiled table, one row per channel
 COL_LOWER = 0
@@ -97,13 +109,20 @@ class Fault:
     kind : str
         One of :data:`FAULT_KINDS`.
     t_fault : float
-        Onset time [s].
+        Onset time [s], >= 0.
     effectiveness : float
-        E for ``"loss_of_effectiveness"`` and the final value of ``"ramp"`` [-].
+        E in [0, 1] for ``"loss_of_effectiveness"`` and the final value of ``"ramp"`` [-];
+        required by those kinds (a loss of effectiveness without one would do nothing).
     bias : float
-        Additive bias for ``"bias"`` [channel units: - or rad].
+        Additive bias for ``"bias"`` [channel units: - or rad]; required by that kind.
     duration : float
-        Ramp duration for ``"ramp"`` [s].
+        Ramp duration for ``"ramp"`` [s], > 0; required by that kind.
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        (a ``ValueError``) for an unknown kind or location, a missing required value, or a
+        value outside its range.
     location : str
         ``"actuator"`` (implemented) or ``"virtual_input"`` (the seed's eq. 14 U; a later
         issue's option, rejected for now).
@@ -111,30 +130,48 @@ class Fault:
 
     kind: str = "none"
     t_fault: float = 0.0
-    effectiveness: float = 1.0
-    bias: float = 0.0
-    duration: float = 0.0
+    effectiveness: float | None = None
+    bias: float | None = None
+    duration: float | None = None
     location: str = "actuator"
 
     def __post_init__(self):
         if self.kind not in FAULT_KINDS:
-            raise ValueError(f"fault kind must be one of {FAULT_KINDS}, not {self.kind!r}")
+            raise InputError(f"fault kind must be one of {FAULT_KINDS}, not {self.kind!r}")
         if self.location not in FAULT_LOCATIONS:
-            raise ValueError(f"fault location must be one of {FAULT_LOCATIONS}")
+            raise InputError(f"fault location must be one of {FAULT_LOCATIONS}")
+        for label in FAULT_REQUIRED.get(self.kind, ()):
+            if getattr(self, label) is None:
+                raise InputError(f"a {self.kind!r} fault needs {label}")
+        for label, default in (("effectiveness", 1.0), ("bias", 0.0), ("duration", 0.0)):
+            if getattr(self, label) is None:
+                object.__setattr__(self, label, default)
         if self.location == "virtual_input" and self.kind not in (
             "none",
             "loss_of_effectiveness",
             "ramp",
         ):
-            raise ValueError(
+            raise InputError(
                 "a virtual-input fault (seed eq. 14) is an effectiveness E on U = B u: "
                 f"kind must be loss_of_effectiveness or ramp, not {self.kind!r}"
             )
         for label in ("t_fault", "effectiveness", "bias", "duration"):
-            if not math.isfinite(getattr(self, label)):
-                raise ValueError(f"fault {label} must be finite")
+            value = getattr(self, label)
+            if isinstance(value, bool) or not isinstance(value, int | float):
+                raise InputError(f"fault {label} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise InputError(f"fault {label} must be finite, got {value!r}")
+        if self.t_fault < 0:
+            raise InputError(f"fault t_fault must be >= 0 s, got {self.t_fault:g} (allowed: >= 0)")
+        if not 0.0 <= self.effectiveness <= 1.0:
+            raise InputError(
+                f"fault effectiveness must lie in [0, 1], got {self.effectiveness:g} "
+                "(allowed: [0, 1])"
+            )
+        if self.duration < 0:
+            raise InputError(f"fault duration must be >= 0 s, got {self.duration:g}")
         if self.kind == "ramp" and self.duration <= 0:
-            raise ValueError("a ramp fault needs a positive duration")
+            raise InputError("a ramp fault needs a positive duration")
 
     def as_dict(self) -> dict:
         """JSON-ready description."""

@@ -193,7 +193,9 @@ def _numbers_table(results) -> list[str]:
     return lines
 
 
-def write_seed_study(out: Path, results, regularization=(), command: str = "") -> dict:
+def write_seed_study(
+    out: Path, results, regularization=(), command: str = "", notes: tuple[str, ...] = ()
+) -> dict:
     """Write figures, metrics.json, time histories and report.md for the seed study.
 
     Parameters
@@ -206,6 +208,10 @@ def write_seed_study(out: Path, results, regularization=(), command: str = "") -
         The epsilon sweep.
     command : str, optional
         The command that produced the study (for the report).
+    notes : tuple of str, optional
+        Warnings the command raised before the runs (an invalid design run on request, a
+        design operating-point field the study does not use); shown at the top of the
+        report and kept in ``metrics.json``.
 
     Returns
     -------
@@ -250,10 +256,15 @@ def write_seed_study(out: Path, results, regularization=(), command: str = "") -
         "cases": {cr.case.label: cr.summary() for cr in results},
         "regularization_sweep": {cr.case.label: cr.summary()["metrics"] for cr in regularization},
         "provenance": prov,
+        "notes": list(notes),
     }
     _write_json(out / "metrics.json", doc)
     (out / "design.toml").write_text(_design_text(head.design))
-    (out / "report.md").write_text(_report(head, results, regularization, prov, command, figures))
+    text = _report(head, results, regularization, prov, command, figures)
+    if notes:
+        title, _, rest = text.partition("\n\n")
+        text = title + "\n\n" + "".join(f"> **NOTE.** {n}\n>\n" for n in notes) + "\n" + rest
+    (out / "report.md").write_text(text)
     return doc
 
 
@@ -425,8 +436,11 @@ def _rigid_flexible(results) -> list[str]:
     return lines
 
 
-def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict:
-    """Write the sample-time study's table (JSON, CSV), figure and a short report."""
+def write_sample_time_study(
+    out: Path, results, rows, command: str = "", notes: tuple[str, ...] = ()
+) -> dict:
+    """Write the sample-time study's table (JSON, CSV), figure and a short report
+    (``notes``: as for :func:`write_seed_study`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -446,6 +460,7 @@ def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict
         }
     )
     doc = {"rows": rows, "provenance": prov, "cases": [cr.case.as_dict() for cr in results]}
+    doc["notes"] = list(notes)
     import csv
 
     keys = sorted({k for r in rows for k in r})
@@ -457,6 +472,8 @@ def write_sample_time_study(out: Path, results, rows, command: str = "") -> dict
     L = [
         "# Sample-time study",
         "",
+        *(f"> **NOTE.** {n}\n>" for n in notes),
+        *([""] if notes else []),
         f"- command: `{command}`" if command else "- command: (library call)",
         f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
     ]

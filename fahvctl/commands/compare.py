@@ -18,28 +18,55 @@ def _names(text: str | None):
     return names or None
 
 
+def _controller_names() -> tuple[str, ...]:
+    # CONTROLLER REGISTRY: the design registry (issue 9) replaces this with
+    # fahvctl.designs.names(); until then the comparison's own table.
+    from fahvctl.studies.compare import controller_names
+
+    return controller_names()
+
+
 def register(sub) -> None:
     """Add the ``compare`` subcommand."""
+    from fahvctl.studies.scenarios import builtin_scenarios
+
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
-        "--scenarios", metavar="LIST", help="comma-separated names or paths (default: all)"
+        "--scenarios",
+        metavar="LIST",
+        help="comma-separated scenario names or .toml paths; built-in: "
+        f"{', '.join(builtin_scenarios())} (default: all built-in)",
     )
-    p.add_argument("--controllers", metavar="LIST", help="comma-separated names (default: all)")
-    p.add_argument("--t-final", type=finite_float, default=None, help="horizon override [s]")
+    p.add_argument(
+        "--controllers",
+        metavar="LIST",
+        help=f"comma-separated controller names: {', '.join(_controller_names())} (default: all)",
+    )
+    p.add_argument(
+        "--t-final",
+        type=finite_float,
+        default=None,
+        help="horizon override [s], at least one 1 ms sample; rounded to whole samples with "
+        "a note (default: each scenario's own t_final)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Run the study and write the report."""
+    from fahvctl.commands import checks
     from fahvctl.studies.compare import run_comparison
     from fahvctl.studies.report_html import write_report
 
+    t_final = args.t_final
+    if t_final is not None:
+        t_final = checks.check_horizon(t_final, 1e-3)  # the comparison's sample time
     comp = run_comparison(
         _names(args.scenarios),
         _names(args.controllers),
-        t_final=args.t_final,
+        t_final=t_final,
         progress=not args.no_progress,
     )
     paths = write_report(comp, args.out)

@@ -59,10 +59,18 @@ def run(args) -> int:
     from fahvctl.commands import checks
     from fahvctl.studies.compare import run_comparison
     from fahvctl.studies.report_html import write_report
+    from fahvctl.studies.scenarios import builtin_scenarios, load_scenario
 
+    sample_time = 1e-3  # the comparison's sample time (run_comparison's default)
     t_final = args.t_final
     if t_final is not None:
-        t_final = checks.check_horizon(t_final, 1e-3)  # the comparison's sample time
+        t_final = checks.check_horizon(t_final, sample_time)
+    else:  # every scenario's own horizon, checked before any run
+        for name in _names(args.scenarios) or builtin_scenarios():
+            s = load_scenario(name)
+            checks.check_horizon(
+                s.t_final, sample_time, name=f"{s.origin}: maneuver.t_final", sample_name="1 ms"
+            )
     comp = run_comparison(
         _names(args.scenarios),
         _names(args.controllers),

@@ -143,6 +143,52 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
         from fahvctl.model.parameters import load_parameters
         from fahvctl.model.trim import trim as trim_at
 
+        _check_operating_point(d)
         params = load_parameters(resolve_model(d))
+        checks.append(_condition_within_limits(d, params))
         checks += trim_checks(trim_at(d.velocity, d.altitude, d.gamma, params))
     return ValidationReport(design=d, checks=tuple(checks), passed=all(c.passed for c in checks))
+
+
+def _check_operating_point(d: Design) -> None:
+    """Refuse an operating point no trim can use (bad input, before any work)."""
+    import math
+
+    from fahvctl.designs.smc_design import DesignError
+    from fahvctl.tomlfiles import check_range
+
+    for key, value, limits in (
+        ("velocity", d.velocity, {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"}),
+        ("altitude", d.altitude, {"low": 0.0, "high": 300000.0, "units": "ft"}),
+        (
+            "gamma",
+            d.gamma,
+            {"low": -math.pi / 2, "high": math.pi / 2, "low_open": True, "high_open": True,
+             "units": "rad"},
+        ),
+    ):  # fmt: skip
+        check_range(
+            value,
+            lambda problem, allowed, key=key: DesignError(
+                d.origin, f"operating_point.{key}", problem, allowed
+            ),
+            **limits,
+        )
+
+
+def _condition_within_limits(d: Design, params) -> CheckResult:
+    """The operating point must lie inside the parameter set's trusted V and h limits."""
+    v_lo, v_hi, h_lo, h_hi = (params[k] for k in ("V_min", "V_max", "h_min", "h_max"))
+    ok = bool(v_lo <= d.velocity <= v_hi and h_lo <= d.altitude <= h_hi)
+    return CheckResult(
+        name="operating_point.within_model_limits",
+        passed=ok,
+        value=[d.velocity, d.altitude],
+        requirement=(
+            f"V in [{v_lo:g}, {v_hi:g}] ft/s and h in [{h_lo:g}, {h_hi:g}] ft "
+            f"(limits of {params.name})"
+        ),
+        message=f"operating point V = {d.velocity:g} ft/s, h = {d.altitude:g} ft "
+        + ("inside" if ok else "OUTSIDE")
+        + f" the trusted limits of {params.name}",
+    )

@@ -141,6 +141,7 @@ def _simulate_argv(draw):
             "--fault-time": _pool(["0.01", "0"], ["-1", "100", "nan"]),
             "--model": _MODELS,
             "--schedule-qbar": None,
+            "--controller": _pool(["lqr", "afts-smc", "slc"], ["no-such", "x:y", "os:getcwd", ""]),
             "--json": None,
         },
     )

@@ -264,7 +264,8 @@ def test_study_uses_the_designs_operating_point(tmp_path):
     assert main(["study", "seed", "--out", str(out), "--design", str(design)] + _SHORT_SEED) == 0
     doc = json.loads((out / "metrics.json").read_text())
     head = doc["cases"][doc["headline_case"]]
-    assert head["case"]["velocity"] == 7800.0 and head["trim"]["velocity"] == 7800.0
+    assert head["case"]["scenario"]["velocity"] == 7800.0
+    assert head["trim"]["velocity"] == 7800.0
 
 
 def test_study_refuses_a_climbing_operating_point(tmp_path, capsys):

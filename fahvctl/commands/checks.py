@@ -5,7 +5,8 @@ argument, the problem and the allowed range, e.g.::
 
     --t-final: must be >= 0.001, got 0.0005 (allowed: at least one sample of 0.001 s)
 
-Ranges are stated once, here: :data:`VELOCITY`, :data:`ALTITUDE`, ... A horizon must hold at
+Ranges are stated once, in :mod:`fahvctl.bounds` (:data:`VELOCITY`, :data:`ALTITUDE`, ...,
+re-exported here). A horizon must hold at
 least one sample and at most :data:`MAX_SAMPLES`; a horizon that is not a whole number of
 samples is rounded to the nearest one, with a note on stderr (never silently).
 """
@@ -20,8 +21,12 @@ from fahvctl.tomlfiles import check_range
 
 __all__ = [
     "ALTITUDE",
+    "DELTA_ALTITUDE",
+    "DELTA_VELOCITY",
     "GAMMA_DEG",
+    "MAX_HORIZON",
     "MAX_SAMPLES",
+    "MAX_SUBSTEPS",
     "SAMPLE_TIME",
     "VELOCITY",
     "argument",
@@ -30,25 +35,17 @@ __all__ = [
     "condition_outside_limits",
 ]
 
-VELOCITY = {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"}
-"""Airspeed range [ft/s] (positive; 30,000 ft/s is about Mach 30 at 85 kft)."""
-ALTITUDE = {"low": 0.0, "high": 300000.0, "units": "ft"}
-"""Altitude range [ft]."""
-GAMMA_DEG = {"low": -90.0, "high": 90.0, "low_open": True, "high_open": True, "units": "deg"}
-"""Flight-path angle range [deg]."""
-DELTA_VELOCITY = {"low": -10000.0, "high": 10000.0, "units": "ft/s"}
-"""Airspeed step range [ft/s]."""
-DELTA_ALTITUDE = {"low": -100000.0, "high": 100000.0, "units": "ft"}
-"""Altitude step range [ft]."""
-SAMPLE_TIME = {"low": 0.0, "high": 1.0, "low_open": True, "units": "s"}
-"""Controller sample time range [s]."""
-MAX_HORIZON = 1e5
-"""Longest horizon [s]."""
-MAX_SAMPLES = 2_000_000
-"""Most samples in one run (200 s at 0.1 ms). The seed studies record every sample, so this
-bounds each run's memory (a few hundred MB) and time."""
-MAX_SUBSTEPS = 1000
-"""Most RK4 steps per sample."""
+from fahvctl.bounds import (  # noqa: E402 - re-exported: the ranges live in fahvctl.bounds
+    ALTITUDE,
+    DELTA_ALTITUDE,
+    DELTA_VELOCITY,
+    GAMMA_DEG,
+    MAX_HORIZON,
+    MAX_SAMPLES,
+    MAX_SUBSTEPS,
+    SAMPLE_TIME,
+    VELOCITY,
+)
 
 
 def argument(name: str, value: float, **limits) -> float:

@@ -10,6 +10,7 @@ import sys
 from fahvctl.model.parameters import VehicleParameters, builtin_sets, load_parameters
 
 __all__ = [
+    "add_controller_argument",
     "add_condition_arguments",
     "add_model_argument",
     "model_from_args",
@@ -29,6 +30,25 @@ def add_model_argument(parser, default: str = "flexible") -> None:
             f"parameter set: a built-in name ({', '.join(builtin_sets())}) or a TOML path "
             f"(default: {default})"
         ),
+    )
+
+
+def add_controller_argument(parser, default: str = "lqr") -> None:
+    """Add ``--controller NAME|module:function`` and ``--design PATH``."""
+    from fahvctl.designs.registry import names
+
+    parser.add_argument(
+        "--controller",
+        default=default,
+        metavar="NAME|module:function",
+        help=f"controller: a registered design ({', '.join(names())}) or a "
+        f"'package.module:function' factory (default: {default}; list: fahvctl designs)",
+    )
+    parser.add_argument(
+        "--design",
+        default=None,
+        metavar="NAME|PATH",
+        help="the controller's design file (default: the design's own)",
     )
 
 

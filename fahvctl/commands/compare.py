@@ -19,16 +19,15 @@ def _names(text: str | None):
 
 
 def _controller_names() -> tuple[str, ...]:
-    # CONTROLLER REGISTRY: the design registry (issue 9) replaces this with
-    # fahvctl.designs.names(); until then the comparison's own table.
-    from fahvctl.studies.compare import controller_names
+    """The registry's designs (built-in and installed plugins)."""
+    from fahvctl.designs.registry import names
 
-    return controller_names()
+    return tuple(names())
 
 
 def register(sub) -> None:
     """Add the ``compare`` subcommand."""
-    from fahvctl.studies.scenarios import builtin_scenarios
+    from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, builtin_scenarios
 
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
@@ -36,7 +35,7 @@ def register(sub) -> None:
         "--scenarios",
         metavar="LIST",
         help="comma-separated scenario names or .toml paths; built-in: "
-        f"{', '.join(builtin_scenarios())} (default: all built-in)",
+        f"{', '.join(builtin_scenarios())} (default: {','.join(COMPARISON_SCENARIOS)})",
     )
     p.add_argument(
         "--controllers",
@@ -59,14 +58,14 @@ def run(args) -> int:
     from fahvctl.commands import checks
     from fahvctl.studies.compare import run_comparison
     from fahvctl.studies.report_html import write_report
-    from fahvctl.studies.scenarios import builtin_scenarios, load_scenario
+    from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, load_scenario
 
     sample_time = 1e-3  # the comparison's sample time (run_comparison's default)
     t_final = args.t_final
     if t_final is not None:
         t_final = checks.check_horizon(t_final, sample_time)
     else:  # every scenario's own horizon, checked before any run
-        for name in _names(args.scenarios) or builtin_scenarios():
+        for name in _names(args.scenarios) or COMPARISON_SCENARIOS:
             s = load_scenario(name)
             checks.check_horizon(
                 s.t_final, sample_time, name=f"{s.origin}: maneuver.t_final", sample_name="1 ms"

@@ -149,6 +149,13 @@ def _check(args, sample_times=None) -> tuple[str, ...]:
     return design_check.notes
 
 
+def _at_operating_point(case, operating_point):
+    """``case`` with its scenario trimmed at the design's ``[operating_point]`` (V, h)."""
+    velocity, altitude = operating_point
+    scenario = dataclasses.replace(case.scenario, velocity=velocity, altitude=altitude)
+    return dataclasses.replace(case, scenario=scenario)
+
+
 def run_seed(args) -> int:
     """Run the seed study and write its outputs."""
     notes = _check(args)
@@ -165,8 +172,7 @@ def run_seed(args) -> int:
         fault_location=args.fault_location,
         other_model=other,
     )
-    velocity, altitude = args.operating_point  # the design's [operating_point]
-    cases = [dataclasses.replace(c, velocity=velocity, altitude=altitude) for c in cases]
+    cases = [_at_operating_point(c, args.operating_point) for c in cases]
     sweep = [] if args.no_regularization_sweep else study.regularization_cases(cases[0])
     t0 = time.perf_counter()
     print(f"fahvctl study seed: {len(cases) + len(sweep)} runs -> {args.out}", file=sys.stderr)
@@ -220,19 +226,17 @@ def run_sample_time(args) -> int:
             f"--variants: {args.variants!r} (allowed: paper and/or calibrated, each once)"
         )
     notes = _check(args, times)
-    velocity, altitude = args.operating_point  # the design's [operating_point]
     cases = []
     for v in variants:
-        base = study.SeedCase(
-            label=f"{study.model_tag(args.model)}-{v}",
+        base = study.seed_case(
+            f"{study.model_tag(args.model)}-{v}",
             model=args.model,
             design=args.design,
             t_final=args.t_final,
             prefilter=args.prefilter,
             chain_offset=offsets[v],
-            velocity=velocity,
-            altitude=altitude,
         )
+        base = _at_operating_point(base, args.operating_point)
         cases += study.sample_time_cases(base, times)
     print(f"fahvctl study sample-time: {len(cases)} runs -> {args.out}", file=sys.stderr)
     results = study.run_cases(cases)

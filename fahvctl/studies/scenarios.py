@@ -1,13 +1,22 @@
 """Comparison scenarios as data: TOML files in ``fahvctl/studies/data/``.
 
-A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the initial level trim,
-the prefiltered V and h steps and the duration), an optional ``[uncertainty]`` table of
-signed percentages applied to the truth model's coefficients (the controllers are designed
-on the nominal set), and optional ``[[faults]]`` entries (channel ``"Phi_c"``,
-``"delta_e"`` or ``"both"``, and the fields of :class:`fahvctl.sim.actuators.Fault`; each
-kind's required keys are :data:`_FAULT_REQUIRED`). Files are read through
-:mod:`fahvctl.tomlfiles`; errors are :class:`ScenarioError` (an
-:class:`fahvctl.errors.InputError`) naming the file, the key and the allowed range.
+A scenario is one experiment as data, the single experiment concept of fahvctl: the truth
+model, the flight condition, the manoeuvre and its prefilter, the horizon, the sampling and
+the faults. The comparison runs every controller in each scenario; the seed study runs the
+seed's controller in its own scenarios (``seed-fault``, ``seed-fault-rigid``) and checks the
+paper's claims.
+
+A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the truth ``model``, the
+initial level trim, the prefiltered V and h steps, the prefilter's ``omega`` and ``zeta``,
+optionally ``prefilter = "second-order"`` or ``"fifth-order"``, and the duration ``t_final``),
+an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an optional
+``[uncertainty]`` table of signed percentages applied to the truth model's coefficients (the
+controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
+``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
+:class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
+:data:`_FAULT_REQUIRED`). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
+file, the key and the allowed range.
 """
 
 from __future__ import annotations
@@ -16,13 +25,29 @@ import dataclasses
 from pathlib import Path
 from types import MappingProxyType
 
+from fahvctl import bounds
 from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
-from fahvctl.sim.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
-from fahvctl.sim.references import Reference, prefilter_reference
+from fahvctl.sim.actuators import (
+    FAULT_KINDS,
+    FAULT_LOCATIONS,
+    Actuator,
+    Fault,
+    healthy_actuator,
+)
+from fahvctl.sim.references import Reference, prefilter_reference, smooth_prefilter_reference
 from fahvctl.tomlfiles import TomlError, TomlFile, read_toml, suggest
 
-__all__ = ["SCENARIO_DIR", "Scenario", "ScenarioError", "builtin_scenarios", "load_scenario"]
+__all__ = [
+    "SCENARIO_DIR",
+    "PREFILTERS",
+    "COMPARISON_SCENARIOS",
+    "SEED_SCENARIOS",
+    "Scenario",
+    "ScenarioError",
+    "builtin_scenarios",
+    "load_scenario",
+]
 
 SCENARIO_DIR = Path(__file__).resolve().parent / "data"
 """Folder of the built-in scenario files."""
@@ -37,7 +62,10 @@ _MANEUVER = {
     "zeta": float,
     "t_final": float,
 }
-_FAULT_KEYS = ("channel", "kind", "t_fault", "effectiveness", "bias", "duration")
+_FAULT_KEYS = ("channel", "kind", "t_fault", "effectiveness", "bias", "duration", "location")
+PREFILTERS = ("second-order", "fifth-order")
+"""Reference generators: the seed's second-order filter, or the smoother fifth-order one."""
+_SIMULATION = {"sample_time": float, "record_every": int}
 _CHANNELS = ("Phi_c", "delta_e", "both")
 
 
@@ -58,6 +86,12 @@ class Scenario:
         Prefilter natural frequency [rad/s] and damping [-].
     t_final : float
         Duration [s].
+    prefilter : str
+        One of :data:`PREFILTERS`.
+    sample_time : float
+        Controller period [s].
+    record_every : int
+        Decimation of the recorded samples.
     uncertainty : Mapping[str, float]
         Signed percent change of each truth-model coefficient.
     faults : tuple of (str, Fault)
@@ -76,6 +110,9 @@ class Scenario:
     omega: float
     zeta: float
     t_final: float
+    prefilter: str = "second-order"
+    sample_time: float = 1e-3
+    record_every: int = 10
     uncertainty: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     faults: tuple = ()
     origin: str = ""
@@ -94,8 +131,25 @@ class Scenario:
             **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
         )
 
+    def __post_init__(self):
+        if self.prefilter not in PREFILTERS:
+            raise ValueError(f"prefilter must be one of {PREFILTERS}, not {self.prefilter!r}")
+        if not self.t_final > 0 or not self.sample_time > 0:
+            raise ValueError("t_final and sample_time must be positive")
+        if int(self.record_every) != self.record_every or self.record_every < 1:
+            raise ValueError("record_every must be a positive integer")
+
     def reference(self) -> Reference:
-        """The prefiltered V and h reference."""
+        """The prefiltered V and h reference (:data:`PREFILTERS`)."""
+        if self.prefilter == "fifth-order":
+            return smooth_prefilter_reference(
+                self.velocity,
+                self.altitude,
+                delta_velocity=self.delta_velocity,
+                delta_altitude=self.delta_altitude,
+                omega=self.omega,
+                zeta=self.zeta,
+            )
         return prefilter_reference(
             self.velocity,
             self.altitude,
@@ -127,6 +181,29 @@ class Scenario:
         levels = [f.effectiveness for _, f in self.faults if f.kind == "loss_of_effectiveness"]
         return min(levels) if levels else None
 
+    @property
+    def effectiveness(self) -> tuple[float, float]:
+        """Loss-of-effectiveness level of ``(Phi_c, delta_e)`` after the fault (1: none)."""
+        levels = [1.0, 1.0]
+        for channel, f in self.faults:
+            if f.kind != "loss_of_effectiveness":
+                continue
+            for i, name in enumerate(("Phi_c", "delta_e")):
+                if channel in (name, "both"):
+                    levels[i] = min(levels[i], f.effectiveness)
+        return (levels[0], levels[1])
+
+    @property
+    def fault_location(self) -> str:
+        """Where the faults act: ``"actuator"`` or ``"virtual_input"`` (``"actuator"`` when
+        there is no fault)."""
+        return self.faults[0][1].location if self.faults else "actuator"
+
+    def with_fault_location(self, location: str) -> Scenario:
+        """The same scenario with every fault acting at ``location``."""
+        faults = tuple((c, dataclasses.replace(f, location=location)) for c, f in self.faults)
+        return dataclasses.replace(self, faults=faults)
+
     def as_dict(self) -> dict:
         """JSON-ready description."""
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
@@ -135,18 +212,25 @@ class Scenario:
         return d
 
 
+COMPARISON_SCENARIOS = (
+    "nominal",
+    "seed-fault",
+    "elevator-loe",
+    "elevator-stuck",
+    "elevator-bias",
+    "aero-uncertainty",
+    "large-maneuver",
+)
+"""The comparative study's default scenarios, in study order."""
+
+SEED_SCENARIOS = ("seed-fault", "seed-fault-rigid")
+"""The seed study's scenarios: the paper's manoeuvre and fault on the flexible and rigid sets."""
+
+
 def builtin_scenarios() -> tuple[str, ...]:
-    """Names of the built-in scenarios, in study order."""
-    order = (
-        "nominal",
-        "seed-fault",
-        "elevator-loe",
-        "elevator-stuck",
-        "elevator-bias",
-        "aero-uncertainty",
-        "large-maneuver",
-    )
+    """Names of every built-in scenario: the comparison's in study order, then the rest."""
     found = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
+    order = COMPARISON_SCENARIOS + SEED_SCENARIOS
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 
@@ -164,8 +248,34 @@ _FAULT_REQUIRED = {
 }
 """Keys each fault kind needs: without them the fault would silently do nothing."""
 
-_MAX_HORIZON = 1e5
-"""Longest scenario horizon [s] (about 28 h of flight)."""
+_MAX_HORIZON = bounds.MAX_HORIZON
+
+
+_DEFAULT_SAMPLE_TIME = 1e-3
+"""``Scenario.sample_time`` when ``[simulation]`` gives none [s]."""
+
+
+def _check_horizon(doc, t_final: float, sample_time: float) -> None:
+    """A whole number of samples, at least one and at most :data:`fahvctl.bounds.MAX_SAMPLES`."""
+    ratio = t_final / sample_time
+    if ratio < 1 - 1e-9:
+        raise doc.error(
+            "maneuver.t_final",
+            f"{t_final:g} s is shorter than one sample",
+            f">= simulation.sample_time = {sample_time:g} s",
+        )
+    if ratio > bounds.MAX_SAMPLES:
+        raise doc.error(
+            "simulation.sample_time",
+            f"{sample_time:g} s gives {ratio:.3g} samples over {t_final:g} s",
+            f"at most {bounds.MAX_SAMPLES:,} samples",
+        )
+    if abs(round(ratio) - ratio) > 1e-6:
+        raise doc.error(
+            "maneuver.t_final",
+            f"{t_final:g} s is not a whole number of samples of {sample_time:g} s",
+            "a multiple of simulation.sample_time",
+        )
 
 
 def load_scenario(source: str | Path) -> Scenario:
@@ -197,17 +307,17 @@ def load_scenario(source: str | Path) -> Scenario:
             )
     doc = read_toml(path, what="scenario", error_type=ScenarioError)
     data = doc.data
-    doc.check_keys("", ("meta", "maneuver", "uncertainty", "faults"))
+    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults"))
     meta = doc.section("meta", required=False)
     doc.string("meta", "name")
     doc.section("maneuver")
-    doc.check_keys("maneuver", _MANEUVER)
+    doc.check_keys("maneuver", [*_MANEUVER, "prefilter"])
     values = {}
     ranges = {
-        "velocity": {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"},
-        "altitude": {"low": 0.0, "high": 300000.0, "units": "ft"},
-        "delta_velocity": {"low": -10000.0, "high": 10000.0, "units": "ft/s"},
-        "delta_altitude": {"low": -100000.0, "high": 100000.0, "units": "ft"},
+        "velocity": bounds.VELOCITY,
+        "altitude": bounds.ALTITUDE,
+        "delta_velocity": bounds.DELTA_VELOCITY,
+        "delta_altitude": bounds.DELTA_ALTITUDE,
         "omega": {"low": 0.0, "high": 1000.0, "low_open": True, "units": "rad/s"},
         "zeta": {"low": 0.0, "high": 100.0, "low_open": True},
         "t_final": {"low": 0.0, "high": _MAX_HORIZON, "low_open": True, "units": "s"},
@@ -217,6 +327,20 @@ def load_scenario(source: str | Path) -> Scenario:
             values[key] = doc.string("maneuver", key)
         else:
             values[key] = doc.number("maneuver", key, **ranges[key])
+    if doc.has("maneuver.prefilter"):
+        values["prefilter"] = doc.choice("maneuver", "prefilter", PREFILTERS)
+    if doc.section("simulation", required=False):
+        doc.check_keys("simulation", _SIMULATION)
+    if doc.has("simulation.sample_time"):
+        values["sample_time"] = doc.number("simulation", "sample_time", **bounds.SAMPLE_TIME)
+    if doc.has("simulation.record_every"):
+        every = doc.get("simulation.record_every")
+        if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+            raise doc.error(
+                "simulation.record_every", f"must be a positive integer, got {every!r}", ">= 1"
+            )
+        values["record_every"] = every
+    _check_horizon(doc, values["t_final"], values.get("sample_time", _DEFAULT_SAMPLE_TIME))
     unc = doc.section("uncertainty", required=False)
     uncertainty = {
         k: doc.number("uncertainty", k, low=-100.0, high=1000.0, low_open=True, units="%")
@@ -253,6 +377,8 @@ def load_scenario(source: str | Path) -> Scenario:
             for k in ("t_fault", "effectiveness", "bias", "duration")
             if k in f
         }
+        if "location" in f:
+            fields["location"] = entry.choice(where, "location", FAULT_LOCATIONS)
         try:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:

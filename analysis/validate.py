@@ -152,21 +152,15 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
 
 def _check_operating_point(d: Design) -> None:
     """Refuse an operating point no trim can use (bad input, before any work)."""
-    import math
-
+    from fahvctl import bounds
     from fahvctl.designs.smc_design import DesignError
     from fahvctl.tomlfiles import check_range
 
     for key, value, limits in (
-        ("velocity", d.velocity, {"low": 0.0, "high": 30000.0, "low_open": True, "units": "ft/s"}),
-        ("altitude", d.altitude, {"low": 0.0, "high": 300000.0, "units": "ft"}),
-        (
-            "gamma",
-            d.gamma,
-            {"low": -math.pi / 2, "high": math.pi / 2, "low_open": True, "high_open": True,
-             "units": "rad"},
-        ),
-    ):  # fmt: skip
+        ("velocity", d.velocity, bounds.VELOCITY),
+        ("altitude", d.altitude, bounds.ALTITUDE),
+        ("gamma", d.gamma, bounds.GAMMA_RAD),
+    ):
         check_range(
             value,
             lambda problem, allowed, key=key: DesignError(

@@ -228,6 +228,31 @@ def test_scenario_fault_keys(tmp_path, old, new, key, needle):
     assert info.value.key == key and needle in str(info.value)
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "key"),
+    [
+        ("velocity = 7710.0", "velocity = 5000.0", "maneuver.velocity"),
+        ("delta_altitude = 1000.0", "delta_altitude = 20000.0", "maneuver.delta_altitude"),
+    ],
+)
+def test_scenario_outside_the_models_limits(tmp_path, old, new, key):
+    path = tmp_path / "s.toml"
+    path.write_text(LOE.replace(old, new, 1))
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(path)
+    assert info.value.key == key and "limits." in str(info.value)
+
+
+def test_scenario_horizon_must_be_whole_samples(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text(LOE.replace("t_final = 200.0", "t_final = 200.0005", 1))
+    with pytest.raises(ScenarioError, match="not a whole number of samples"):
+        load_scenario(path)
+    path.write_text(LOE.replace("t_final = 200.0", "t_final = 0.0004", 1))
+    with pytest.raises(ScenarioError, match="shorter than one sample"):
+        load_scenario(path)
+
+
 def test_fault_time_needs_a_fault(capsys):
     assert main(["simulate", "--t-final", "1", "--fault-time", "0.5"]) == 2
     assert "--fault-time" in _one_line_error(capsys)

@@ -387,6 +387,20 @@ def load_scenario(source: str | Path) -> Scenario:
         base = load_parameters(values["model"])
     except InputError as exc:
         raise doc.error("maneuver.model", str(exc)) from None
+    for key, start, step, units in (
+        ("velocity", values["velocity"], values["delta_velocity"], "ft/s"),
+        ("altitude", values["altitude"], values["delta_altitude"], "ft"),
+    ):
+        short = "V" if key == "velocity" else "h"
+        lo, hi = base[f"{short}_min"], base[f"{short}_max"]
+        for what, value in (("", start), (f" + delta_{key}", start + step)):
+            if not lo <= value <= hi:
+                raise doc.error(
+                    f"maneuver.{key}" if not what else f"maneuver.delta_{key}",
+                    f"{key}{what} = {value:g} {units} lies outside the trusted range of the "
+                    f"model {values['model']!r}",
+                    f"[{lo:g}, {hi:g}] {units} (limits.{short}_min, limits.{short}_max)",
+                )
     for k in uncertainty:
         if k not in base.coefficients:
             raise doc.error(

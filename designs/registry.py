@@ -188,11 +188,10 @@ def resolve(name: str) -> DesignEntry:
     if ":" in name:
         _import_target(name, name)  # fail now, with the reason, not at build time
         return DesignEntry(name, name, "user design", None, "module:function spec")
-    import difflib
+    from fahvctl.tomlfiles import suggest  # the one did-you-mean helper
 
     known = names()
-    close = difflib.get_close_matches(name, known, n=1)
-    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    hint = suggest(name, known)
     raise InputError(
         f"unknown controller {name!r}{hint}; registered: {', '.join(known)}; "
         "or give a 'package.module:function' spec"

@@ -22,13 +22,29 @@ def register(sub) -> None:
     )
     f = finite_float
     p.add_argument(
-        "--velocity", type=f, default=7846.4, help="trim airspeed [ft/s] (default: 7846.4 ft/s)"
+        "--velocity",
+        type=f,
+        default=7846.4,
+        help="trim airspeed [ft/s], in (0, 30000] (default: 7846.4 ft/s)",
     )
     p.add_argument(
-        "--altitude", type=f, default=85000.0, help="trim altitude [ft] (default: 85000 ft)"
+        "--altitude",
+        type=f,
+        default=85000.0,
+        help="trim altitude [ft], in [0, 300000] (default: 85000 ft)",
     )
-    p.add_argument("--dv", type=f, default=100.0, help="airspeed step [ft/s] (default: 100 ft/s)")
-    p.add_argument("--dh", type=f, default=1000.0, help="altitude step [ft] (default: 1000 ft)")
+    p.add_argument(
+        "--dv",
+        type=f,
+        default=100.0,
+        help="airspeed step [ft/s], in [-10000, 10000] (default: 100 ft/s)",
+    )
+    p.add_argument(
+        "--dh",
+        type=f,
+        default=1000.0,
+        help="altitude step [ft], in [-100000, 100000] (default: 1000 ft)",
+    )
     p.add_argument(
         "--t-final",
         type=f,

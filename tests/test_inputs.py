@@ -301,6 +301,15 @@ def test_study_refuses_a_climbing_operating_point(tmp_path, capsys):
     assert "operating_point.gamma" in _one_line_error(capsys)
 
 
+def test_study_refuses_an_operating_point_outside_a_study_model(tmp_path, capsys):
+    narrow = tmp_path / "narrow.toml"
+    narrow.write_text(FLEXIBLE.replace("V_max = { value = 10000.0", "V_max = { value = 7000.0"))
+    argv = ["study", "seed", "--out", str(tmp_path / "o"), "--model", str(narrow)]
+    assert main(argv + _SHORT_SEED + ["--allow-invalid-design"]) == 2
+    err = _one_line_error(capsys)
+    assert "operating_point.velocity" in err and "[6000, 7000] ft/s" in err
+
+
 @pytest.mark.parametrize("kind", ["lqr", "lmi", "slc"])
 def test_validate_other_kinds_says_so_plainly(capsys, kind):
     assert main(["validate", kind]) == 2

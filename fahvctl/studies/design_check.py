@@ -56,7 +56,8 @@ def check_study_design(
     ------
     fahvctl.errors.InputError
         A design of another kind, a malformed file, a failing design without
-        ``allow_invalid``, or a non-level operating point.
+        ``allow_invalid``, a non-level operating point, or one outside the V/h limits of a
+        study model.
     """
     from fahvctl.analysis.validate import resolve_model, validate_design
     from fahvctl.designs.design_files import design_kind
@@ -91,6 +92,17 @@ def check_study_design(
             f"{design.origin}: operating_point.gamma: {design.gamma:g} rad, but the seed "
             "studies trim in level flight (allowed: 0 rad)"
         )
+    for model in models:
+        params = load_parameters(model)
+        for label, value, units in (("V", design.velocity, "ft/s"), ("h", design.altitude, "ft")):
+            lo, hi = params[f"{label}_min"], params[f"{label}_max"]
+            if not lo <= value <= hi:
+                key = "velocity" if label == "V" else "altitude"
+                raise InputError(
+                    f"{design.origin}: operating_point.{key}: {value:g} {units} lies outside "
+                    f"the trusted limits of the study's model {model!r} (allowed: [{lo:g}, "
+                    f"{hi:g}] {units})"
+                )
     design_model = load_parameters(resolve_model(design))
     headline = load_parameters(models[0])
     if design_model.sha256 != headline.sha256:

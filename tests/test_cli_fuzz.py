@@ -126,6 +126,25 @@ def test_fuzz_linearize(argv):
 
 
 @st.composite
+def _report_argv(draw):
+    argv = ["report"]
+    return argv + _options(
+        draw,
+        {
+            "--velocity": _pool(["7846.4", "7710"], _NUMBERS),
+            "--altitude": _pool(["85000"], _NUMBERS),
+            "--models": _pool(["flexible", "parker2007-rigid,flexible"], [",", "x", "flexible,"]),
+        },
+    )
+
+
+@given(_report_argv())
+@settings(FUZZ, max_examples=10)
+def test_fuzz_report(argv):
+    _check(argv)
+
+
+@st.composite
 def _simulate_argv(draw):
     argv = ["simulate", "--t-final", draw(_SHORT), "--sample-time", draw(_SAMPLE)]
     argv += _options(
@@ -267,7 +286,7 @@ def test_fuzz_scenario_file_values(tmp_path_factory, key, value):
 
 
 @pytest.mark.parametrize("command", ["trim", "linearize", "simulate", "validate", "report",
-                                     "study", "compare"])  # fmt: skip
+                                     "designs", "study", "compare"])  # fmt: skip
 def test_help_and_bad_option_exit_cleanly(command):
     assert _run([command, "--help"])[0] == 0
     code, err = _run([command, "--no-such-option"])

@@ -37,7 +37,7 @@ Two kinds of update function run in :func:`fahvctl.simulate`:
 
 The output must be *total*: python-control evaluates output functions with all-zero inputs
 while it resolves an interconnection, so guard every division by V, dynamic pressure and the
-like (docs/python-control.md).
+like (docs/python-control.md s4).
 """
 
 from __future__ import annotations

@@ -133,7 +133,11 @@ def check_exponent_recursion(
     res = recursion_residuals(exponents)
     worst = max((abs(r) for r in res), default=Fraction(0))
     ok = worst <= EXPONENT_TOLERANCE
-    expected = exponent_set(exponents[-1], len(exponents))
+    try:
+        expected = exponent_set(exponents[-1], len(exponents))
+    except ValueError:  # e.g. a top exponent of 0: eq. 13 has no solution from it
+        expected = None
+        ok = False
     n = len(exponents)
     req = (
         f"a_(i-1) = a_i a_(i+1) / (2 a_(i+1) - a_i), a_{n + 1} = 1 (eq. 13), |residual| <= "
@@ -144,6 +148,11 @@ def check_exponent_recursion(
     if ok:
         msg = f"{where}{given} satisfy eq. 13" + (
             " exactly" if worst == 0 else f" (|residual| {float(worst):.1e})"
+        )
+    elif expected is None:
+        msg = (
+            f"{where}eq. 13 has no exponent set from {keys[-1]} = {exponents[-1]} "
+            "(a denominator 2 a_(i+1) - a_i vanishes)"
         )
     else:
         bad = [

@@ -27,6 +27,7 @@ from fahvctl.cli import main
 FUZZ = settings(
     deadline=None,
     derandomize=True,
+    database=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
 )
 

@@ -310,6 +310,16 @@ def test_study_refuses_an_operating_point_outside_a_study_model(tmp_path, capsys
     assert "operating_point.velocity" in err and "[6000, 7000] ft/s" in err
 
 
+def test_validate_a_top_exponent_without_an_exponent_set(tmp_path, capsys):
+    # Found by tests/test_cli_fuzz.py: a3V = 0 made eq. 13's recursion divide by zero, an
+    # internal error (exit 3). It is a failed check of a readable file (exit 1).
+    path = tmp_path / "a0.toml"
+    path.write_text(WANG.replace('a3V = "3/4"', "a3V = 0", 1))
+    assert main(["validate", str(path), "--no-trim"]) == 1
+    out = capsys.readouterr().out
+    assert "eq. 13 has no exponent set from a3V = 0" in out
+
+
 @pytest.mark.parametrize("kind", ["lqr", "lmi", "slc"])
 def test_validate_other_kinds_says_so_plainly(capsys, kind):
     assert main(["validate", kind]) == 2

@@ -1,7 +1,7 @@
 """Fuzz the command line (issue 10): no input reaches an internal error.
 
 Every subcommand is driven in-process through :func:`fahvctl.cli.main` with arguments drawn
-from pools that mix good values with the classes of bad input the reliability page lists
+from pools that mix good values with the classes of bad input of docs/reliability.md s2
 (zero, negative, non-finite, absurd, not a number, shorter than a sample, mutated files).
 Horizons stay short so the whole module runs in well under a minute. The property checked:
 

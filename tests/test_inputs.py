@@ -1,6 +1,6 @@
 """Bad input is refused before any work starts (issue 10) through one TOML path (issue 9).
 
-One test per class of bad input on the reliability page (docs/reliability.md): the TOML
+One test per class of bad input on the reliability page (docs/reliability.md s2): the TOML
 error family, coefficients (units, physical ranges, overflow), flight conditions, horizons
 and sample times, faults, designs, and --help.
 """

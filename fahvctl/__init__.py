@@ -15,6 +15,11 @@ The package is layered; imports point one way, down this list:
 ``fahvctl.commands``
     The ``fahvctl`` command line.
 
+Beside the layers, imported by any of them and importing nothing else from fahvctl:
+``fahvctl.errors`` (the exception family and its exit codes), ``fahvctl.tomlfiles`` (the one
+TOML reader, its error family and the did-you-mean helper) and ``fahvctl.bounds`` (the input
+ranges every path shares).
+
 The names below are the curated public API (``import fahvctl as fc``)::
 
     p = fc.load_parameters("flexible")

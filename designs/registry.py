@@ -220,8 +220,9 @@ def create(name: str, trim_point, *, design=None, **options):
     Raises
     ------
     fahvctl.errors.InputError
-        Unknown name, a failed trim, an option the design does not take, or a factory that
-        does not return a Controller.
+        Unknown name, a failed trim, an option the design does not take, a factory that
+        does not return a Controller, or (for a plugin or ``module:function`` spec, not a
+        built-in design) a factory that raises.
 
     Examples
     --------
@@ -238,7 +239,18 @@ def create(name: str, trim_point, *, design=None, **options):
         raise InputError(f"controller {name!r}: cannot design at a failed trim: {message}")
     factory = entry.factory()
     _check_options(factory, name, options)
-    ctrl = factory(trim_point, design=design, **options)
+    if entry.source == "builtin":
+        ctrl = factory(trim_point, design=design, **options)
+    else:  # a user's factory: its failure is the user's input, reported as such (exit 2)
+        try:
+            ctrl = factory(trim_point, design=design, **options)
+        except InputError:
+            raise
+        except Exception as exc:  # noqa: BLE001 - any failure of user code
+            text = " ".join(str(exc).split())
+            raise InputError(
+                f"controller {name!r}: {entry.target} raised {type(exc).__name__}: {text}"
+            ) from None
     if not isinstance(ctrl, Controller):
         raise InputError(
             f"controller {name!r}: {entry.target} returned {type(ctrl).__name__}, "

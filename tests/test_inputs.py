@@ -380,3 +380,10 @@ def test_help_lists_scenarios_models_and_controllers(capsys):
     assert main(["trim", "--help"]) == 0
     text = capsys.readouterr().out
     assert "parker2007-rigid" in text and "flexible" in text
+
+
+def test_a_user_factory_that_raises_is_bad_input(capsys):
+    # os:getcwd is importable and callable but not a controller factory: its TypeError is
+    # the user's input, reported in one line (exit 2), not an internal error.
+    assert main(["simulate", "--t-final", "0.05", "--controller", "os:getcwd"]) == 2
+    assert "os:getcwd raised TypeError" in _one_line_error(capsys)

@@ -1,21 +1,34 @@
 """``fahvctl compare``: every controller in every scenario, an HTML report and CSV tables.
 
 Exit status: 0 when the study ran and the report was written (diverged runs are reported in
-it, not raised), 1 when no run completed, 2 for bad input (unknown scenario or controller).
+it, not raised), 1 when no run completed ("no design survives"), 2 for bad input (unknown,
+empty or repeated scenario or controller names; an output folder that cannot be written, or
+that holds files without ``--overwrite``). A scenario names a best design only when every
+design was built and at least one completed it.
 """
 
 from __future__ import annotations
 
 import sys
 
-from fahvctl.commands.common import finite_float
+from fahvctl.commands.common import cli_options, finite_float
+from fahvctl.errors import InputError
 
 
-def _names(text: str | None):
+def _names(text: str | None, flag: str):
+    """The comma-separated list of ``flag`` (None: every one); empty names and repeats are
+    refused rather than read as "all" or ranked twice."""
     if text is None:
         return None
-    names = [n.strip() for n in text.split(",") if n.strip()]
-    return names or None
+    names = [n.strip() for n in text.split(",")]
+    if not any(names):
+        raise InputError(f"{flag}: empty list {text!r} (omit {flag} to use every one)")
+    if not all(names):
+        raise InputError(f"{flag}: empty name in {text!r}")
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"{flag}: {', '.join(twice)} given more than once in {text!r}")
+    return names
 
 
 def _controller_names() -> tuple[str, ...]:
@@ -32,6 +45,12 @@ def register(sub) -> None:
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that already holds files (replaced whole, at the end; "
+        "default: refuse)",
+    )
+    p.add_argument(
         "--scenarios",
         metavar="LIST",
         help="comma-separated scenario names or .toml paths; built-in: "
@@ -40,7 +59,8 @@ def register(sub) -> None:
     p.add_argument(
         "--controllers",
         metavar="LIST",
-        help=f"comma-separated controller names: {', '.join(_controller_names())} (default: all)",
+        help=f"comma-separated registered designs ({', '.join(_controller_names())}) or "
+        "'package.module:function' specs (default: every built-in design)",
     )
     p.add_argument(
         "--t-final",
@@ -56,32 +76,37 @@ def register(sub) -> None:
 def run(args) -> int:
     """Run the study and write the report."""
     from fahvctl.commands import checks
-    from fahvctl.studies.compare import run_comparison
+    from fahvctl.studies.compare import run_comparison, select, verdict
+    from fahvctl.studies.outputs import check_study_target, study_folder
     from fahvctl.studies.report_html import write_report
-    from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, load_scenario
 
+    # inputs first, then the output folder, then the work
+    scenarios, controllers = select(
+        _names(args.scenarios, "--scenarios"), _names(args.controllers, "--controllers")
+    )
     sample_time = 1e-3  # the comparison's sample time (run_comparison's default)
     t_final = args.t_final
     if t_final is not None:
         t_final = checks.check_horizon(t_final, sample_time)
     else:  # every scenario's own horizon, checked before any run
-        for name in _names(args.scenarios) or COMPARISON_SCENARIOS:
-            s = load_scenario(name)
+        for s in scenarios:
             checks.check_horizon(
                 s.t_final, sample_time, name=f"{s.origin}: maneuver.t_final", sample_name="1 ms"
             )
+    check_study_target(args.out, args.overwrite)
     comp = run_comparison(
-        _names(args.scenarios),
-        _names(args.controllers),
+        scenarios,
+        controllers,
         t_final=t_final,
         progress=not args.no_progress,
+        overrides=cli_options(args),
     )
-    paths = write_report(comp, args.out)
-    print(f"{comp.message}; report: {paths['html']}")
-    for scen, ranking in comp.rankings.items():
-        best = ranking[0]
-        print(f"  {scen:18s} best: {best[1]} ({best[3]})")
+    with study_folder(args.out, args.overwrite) as tmp:
+        write_report(comp, tmp)
+    print(f"{comp.message}; report: {args.out}/report.html")
+    for scen in comp.rankings:
+        print(f"  {verdict(comp, scen)[1]}")
     if not comp.success:
-        print("fahvctl compare: no run completed", file=sys.stderr)
+        print("fahvctl compare: no run completed: no design survives", file=sys.stderr)
         return 1
     return 0

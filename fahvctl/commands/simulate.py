@@ -92,7 +92,12 @@ def register(sub) -> None:
     )
     add_controller_argument(p)
     add_model_argument(p)
-    p.add_argument("--save", metavar="PATH", help="write the result as .npz (default: not saved)")
+    p.add_argument(
+        "--save",
+        metavar="PATH",
+        help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz "
+        "(default: not saved)",
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
 
@@ -144,6 +149,10 @@ def run(args) -> int:
         if args.fault_time is None:
             args.fault_time = 100.0
         checks.argument("--fault-time", args.fault_time, low=0.0, high=t_final, units="s")
+    if args.save is not None:
+        from fahvctl.studies.outputs import save_target
+
+        args.save = save_target(args.save)  # checked before any work
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     outside = checks.condition_outside_limits(tp)
@@ -172,7 +181,8 @@ def run(args) -> int:
         actuator=act,
     )
     if args.save:
-        res.save(args.save)
+        args.save.parent.mkdir(parents=True, exist_ok=True)
+        print(f"saved {res.save(args.save)}", file=sys.stderr)
     info = summary(res)
     if args.json:
         print_json(info)

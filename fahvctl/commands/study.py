@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 from fahvctl.commands import checks
-from fahvctl.commands.common import finite_float
+from fahvctl.commands.common import cli_options, finite_float
 from fahvctl.errors import InputError
 
 
@@ -65,6 +65,12 @@ def _common(p, sample_time: bool = True) -> None:
     from fahvctl.model.parameters import builtin_sets
 
     p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that already holds files (replaced whole, at the end; "
+        "default: refuse)",
+    )
     p.add_argument(
         "--model",
         default="flexible",
@@ -146,6 +152,9 @@ def _check(args, sample_times=None) -> tuple[str, ...]:
     args.operating_point = (design_check.velocity, design_check.altitude)
     for note in design_check.notes:
         print(f"fahvctl study: note: {note}", file=sys.stderr)
+    from fahvctl.studies.outputs import check_study_target
+
+    check_study_target(args.out, args.overwrite)  # inputs, then the output folder, then work
     return design_check.notes
 
 
@@ -160,6 +169,7 @@ def run_seed(args) -> int:
     """Run the seed study and write its outputs."""
     notes = _check(args)
     from fahvctl.studies import seed as study
+    from fahvctl.studies.outputs import study_folder
     from fahvctl.studies.report import write_seed_study
 
     other = None if args.compare_model.lower() == "none" else args.compare_model
@@ -178,9 +188,15 @@ def run_seed(args) -> int:
     print(f"fahvctl study seed: {len(cases) + len(sweep)} runs -> {args.out}", file=sys.stderr)
     results = study.run_cases(cases + sweep)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_seed_study(
-        args.out, results[: len(cases)], results[len(cases) :], command, notes=notes
-    )
+    with study_folder(args.out, args.overwrite) as tmp:
+        doc = write_seed_study(
+            tmp,
+            results[: len(cases)],
+            results[len(cases) :],
+            command,
+            cli_options(args),
+            notes=notes,
+        )
     _summary(doc, args.out, time.perf_counter() - t0)
     return 0
 
@@ -199,6 +215,7 @@ def _summary(doc, out, seconds) -> None:
 def run_sample_time(args) -> int:
     """Run the sample-time study."""
     from fahvctl.studies import seed as study
+    from fahvctl.studies.outputs import study_folder
     from fahvctl.studies.report import write_sample_time_study
 
     try:
@@ -242,7 +259,8 @@ def run_sample_time(args) -> int:
     results = study.run_cases(cases)
     rows = study.sample_time_table(results)
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
-    doc = write_sample_time_study(args.out, results, rows, command, notes=notes)
+    with study_folder(args.out, args.overwrite) as tmp:
+        doc = write_sample_time_study(tmp, results, rows, command, cli_options(args), notes=notes)
     print(f"wrote {args.out}/report.md, sample_time.json, sample_time.csv, sample_time.png")
     for r in rows:
         status = "ok" if r["success"] else "diverged"

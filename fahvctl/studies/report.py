@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import sys
 from importlib import resources
 from pathlib import Path
 
@@ -66,14 +65,40 @@ SIMULATION_CHOICES = (
 )
 
 
-def provenance(extra: dict | None = None) -> dict:
-    """fahvctl version, git commit and the command line."""
-    from fahvctl import __version__
-    from fahvctl.sim.engine import _git_commit
+def provenance(extra: dict | None = None, overrides: dict | None = None) -> dict:
+    """The study's provenance: :func:`fahvctl.provenance.provenance` plus ``extra``.
 
-    out = {"fahvctl_version": __version__, "git_commit": _git_commit(), "argv": sys.argv}
+    Parameters
+    ----------
+    extra : dict, optional
+        Study entries (parameter sets, design file).
+    overrides : dict, optional
+        Every value the caller set (the CLI's options).
+
+    Returns
+    -------
+    dict
+        Versions, the source's git commit and where it came from, platform, UTC timestamp,
+        argv, overrides and ``extra``; ``fahvctl_version`` repeats ``fahvctl``.
+    """
+    from fahvctl.provenance import provenance as _provenance
+
+    out = _provenance(overrides)
+    out["fahvctl_version"] = out["fahvctl"]
     out.update(extra or {})
     return out
+
+
+def _provenance_lines(prov: dict) -> list[str]:
+    versions = ", ".join(f"{k} {v}" for k, v in prov["versions"].items())
+    overrides = ", ".join(f"{k} = {v}" for k, v in prov["overrides"].items()) or "none"
+    return [
+        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}` "
+        f"({prov['git_commit_source']})",
+        f"- versions: {versions}",
+        f"- platform: {prov['platform']}; run at {prov['timestamp_utc']} (UTC)",
+        f"- options: {overrides}",
+    ]
 
 
 def _design_text(design) -> str:
@@ -170,11 +195,27 @@ def _claims_table(cr) -> list[str]:
     return lines
 
 
+def _final_against_command(cr) -> tuple[float, float]:
+    """Final ``V - V_cmd`` [ft/s] and ``h - h_cmd`` [ft]: against the step command (the
+    claims' measure), not the prefiltered reference ``V_d``, ``h_d`` (the metrics')."""
+    r = cr.result
+    if not r.time.size:
+        return math.nan, math.nan
+    return (
+        float(r["V"][-1]) - (cr.trim_point.velocity + cr.case.delta_velocity),
+        float(r["h"][-1]) - (cr.trim_point.altitude + cr.case.delta_altitude),
+    )
+
+
 def _numbers_table(results) -> list[str]:
     lines = [
-        "| case | run | final e_V [ft/s] | final e_h [ft] | max abs e_V | max abs e_h | "
-        "theta_hat(end) | implied E | delta_e saturated [s] | delta_e chattering [deg/s] |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| case | run | final V - V_cmd, against the step command [ft/s] | "
+        "final h - h_cmd, against the step command [ft] | "
+        "final e_V = V - V_d, against the prefiltered reference [ft/s] | "
+        "final e_h = h - h_d, against the prefiltered reference [ft] | max abs e_V | "
+        "max abs e_h | theta_hat(end) | implied E | delta_e saturated [s] | "
+        "delta_e chattering [deg/s] |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for cr in results:
         m = cr.metrics
@@ -183,8 +224,10 @@ def _numbers_table(results) -> list[str]:
         de = m.get("inputs", {}).get("delta_e", {})
         run = "completed" if cr.result.success else f"stopped: {cr.result.message}"
         chat = de.get("chattering_index_per_s")
+        cmd_v, cmd_h = _final_against_command(cr)
         lines.append(
-            f"| {cr.case.label} | {run} | {_fmt(vt.get('final_error'), '+.3f')} | "
+            f"| {cr.case.label} | {run} | {_fmt(cmd_v, '+.3f')} | {_fmt(cmd_h, '+.3f')} | "
+            f"{_fmt(vt.get('final_error'), '+.3f')} | "
             f"{_fmt(ht.get('final_error'), '+.3f')} | {_fmt(vt.get('max_abs_error'))} | "
             f"{_fmt(ht.get('max_abs_error'))} | {_fmt(ad.get('theta_hat_final'))} | "
             f"{_fmt(ad.get('implied_effectiveness'))} | {_fmt(de.get('saturated_time_s'))} | "
@@ -194,7 +237,13 @@ def _numbers_table(results) -> list[str]:
 
 
 def write_seed_study(
-    out: Path, results, regularization=(), command: str = "", notes: tuple[str, ...] = ()
+    out: Path,
+    results,
+    regularization=(),
+    command: str = "",
+    overrides: dict | None = None,
+    *,
+    notes: tuple[str, ...] = (),
 ) -> dict:
     """Write figures, metrics.json, time histories and report.md for the seed study.
 
@@ -208,6 +257,8 @@ def write_seed_study(
         The epsilon sweep.
     command : str, optional
         The command that produced the study (for the report).
+    overrides : dict, optional
+        The options the study ran with (recorded in the provenance).
     notes : tuple of str, optional
         Warnings the command raised before the runs (an invalid design run on request, a
         design operating-point field the study does not use); shown at the top of the
@@ -248,7 +299,8 @@ def write_seed_study(
             "parameter_sets": {cr.case.label: cr.params.provenance() for cr in results},
             "design_file": head.design.origin,
             "design_sha256": head.design.sha256,
-        }
+        },
+        overrides,
     )
     doc = {
         "study": "seed (Wang et al. 2013, Section 4)",
@@ -287,7 +339,7 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     L += [
         "## Provenance",
         "",
-        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+        *_provenance_lines(prov),
         f"- command: `{command}`" if command else "- command: (library call)",
         f"- design file: `{head.design.origin}` (sha256 `{head.design.sha256[:16]}...`), "
         "copied to `design.toml`",
@@ -327,7 +379,16 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     ]
     for cr in results:
         L += [f"### `{cr.case.label}`", ""] + _claims_table(cr) + [""]
-    L += ["## Key numbers", ""] + _numbers_table(results) + [""]
+    L += [
+        "## Key numbers",
+        "",
+        "Two final errors are given for each run: against the **step command** (V - V_cmd, "
+        "h - h_cmd, what the claims above judge) and against the **prefiltered reference** "
+        "the controller tracks (e_V = V - V_d, e_h = h - h_d, what the metrics use). They "
+        "differ by what is left of the prefilter's transient at the end of the run.",
+        "",
+    ]
+    L += _numbers_table(results) + [""]
     th = head.metrics.get("adaptive", {})
     L += [
         "## theta_hat against the paper's reading of it",
@@ -365,7 +426,8 @@ def _report(head, results, regularization, prov, command, figures) -> str:
     if regularization:
         L += ["", "## Effect of the s/||s|| regularization", ""]
         L += [
-            "| epsilon | run | final e_V [ft/s] | final e_h [ft] | theta_hat(end) | "
+            "| epsilon | run | final e_V = V - V_d, against the prefiltered reference [ft/s] | "
+            "final e_h = h - h_d, against the prefiltered reference [ft] | theta_hat(end) | "
             "delta_e chattering [deg/s] | delta_e saturated [s] |",
             "| --- | --- | --- | --- | --- | --- | --- |",
         ]
@@ -417,8 +479,10 @@ def _rigid_flexible(results) -> list[str]:
             parts.append(
                 f"`{cr.case.label}`: "
                 + ("completed" if cr.result.success else f"stopped ({cr.result.message})")
-                + f", final e_V {_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} ft/s, "
-                f"final e_h {_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
+                + ", final e_V = V - V_d (against the prefiltered reference) "
+                f"{_fmt(m.get('V_tracking', {}).get('final_error'), '+.3f')} ft/s, "
+                "final e_h = h - h_d "
+                f"{_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
             )
         lines.append(f"- {variant}: " + "; ".join(parts) + ".")
     lines += [
@@ -437,10 +501,19 @@ def _rigid_flexible(results) -> list[str]:
 
 
 def write_sample_time_study(
-    out: Path, results, rows, command: str = "", notes: tuple[str, ...] = ()
+    out: Path,
+    results,
+    rows,
+    command: str = "",
+    overrides: dict | None = None,
+    *,
+    notes: tuple[str, ...] = (),
 ) -> dict:
-    """Write the sample-time study's table (JSON, CSV), figure and a short report
-    (``notes``: as for :func:`write_seed_study`)."""
+    """Write the sample-time study's table (JSON, CSV), figure and a short report.
+
+    ``overrides``: the options the study ran with (recorded in the provenance); ``notes``: as
+    for :func:`write_seed_study`.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -457,7 +530,8 @@ def write_sample_time_study(
             "parameter_set": results[0].params.provenance() if results else None,
             "design_file": results[0].design.origin if results else None,
             "design_sha256": results[0].design.sha256 if results else None,
-        }
+        },
+        overrides,
     )
     doc = {"rows": rows, "provenance": prov, "cases": [cr.case.as_dict() for cr in results]}
     doc["notes"] = list(notes)
@@ -475,7 +549,7 @@ def write_sample_time_study(
         *(f"> **NOTE.** {n}\n>" for n in notes),
         *([""] if notes else []),
         f"- command: `{command}`" if command else "- command: (library call)",
-        f"- fahvctl {prov['fahvctl_version']}, git commit `{prov['git_commit']}`",
+        *_provenance_lines(prov),
     ]
     if results:
         L.append(f"- parameter set: {results[0].params.label()}")

@@ -153,12 +153,17 @@ def _figures(comparison, scenario) -> list[tuple[str, str]]:
                 if ref is not None:
                     y = y - np.asarray(res[ref], dtype=float)
                 style = "-" if r.success else "--"
-                ax.plot(res.time, scale * y, style, lw=1.0, label=r.controller)
+                (line,) = ax.plot(res.time, scale * y, style, lw=1.0, label=r.controller)
+                if not r.success:  # where it stopped (the tables give the reason)
+                    ax.plot(res.time[-1], scale * y[-1], "x", ms=8, color=line.get_color(),
+                            gid="divergence")  # fmt: skip
             if scenario.t_fault is not None:
                 ax.axvline(scenario.t_fault, color="k", lw=0.6, ls=":")
             ax.set_ylabel(label)
             ax.grid(True, lw=0.3)
-        axes[0].set_title(f"{scenario.name}: {title} (dashed: diverged; dotted: fault)")
+        axes[0].set_title(
+            f"{scenario.name}: {title} (dashed: diverged, x where it stopped; dotted: fault)"
+        )
         axes[-1].set_xlabel("t [s]")
         axes[0].legend(fontsize=7, ncol=4, loc="best")
         fig.tight_layout()
@@ -186,6 +191,8 @@ def write_html(comparison, path: str | Path) -> Path:
     """Write the self-contained HTML report to ``path``."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    from fahvctl.studies.compare import verdict
+
     prov = comparison.provenance
     parts = [
         "<!DOCTYPE html><html><head><meta charset='utf-8'>",
@@ -194,7 +201,11 @@ def write_html(comparison, path: str | Path) -> Path:
         "<h1>fahvctl comparative study</h1>",
         f"<p>{html.escape(comparison.message)}. fahvctl {html.escape(str(prov.get('fahvctl')))},"
         f" git {html.escape(str(prov.get('git_commit')))}.</p>",
-    ]
+        "<ul>"
+        + "".join(f"<li>{html.escape(verdict(comparison, sc.name)[1])}</li>"
+                  for sc in comparison.scenarios)
+        + "</ul>",
+    ]  # fmt: skip
     labels = sorted({p["label"] for p in prov["parameters"].values()})
     if any(p["illustrative"] for p in prov["parameters"].values()):
         parts.append(
@@ -223,6 +234,8 @@ def write_html(comparison, path: str | Path) -> Path:
             f"{html.escape(Path(s.origin).name)}).</p>"
         )
         parts.append("<h3>Ranking</h3>")
+        best, sentence = verdict(comparison, s.name)
+        parts.append(f"<p class='{'verdict' if best else 'fail'}'>{html.escape(sentence)}.</p>")
         parts.append(_table(["rank", "controller", "score", "reason"],
                             comparison.rankings[s.name], left=0))  # fmt: skip
         rows = []

@@ -3,19 +3,23 @@
 At each sample instant ``t_k = t0 + k T`` the engine
 
 1. samples the reference, ``r_k = ref_output(t_k, w_k)``;
-2. evaluates the controller, ``out = output(t_k, z_k, x_k, r_k)``, ``u_cmd = out[:2]``;
+2. calls the controller once, ``update(t_k, z_k, x_k, r_k, params, dz, out)``, into buffers
+   the engine owns; ``u_cmd = out[:2]``;
 3. applies the actuator and fault block to the held command, ``u_applied``
-   (:func:`fahvctl.sim.actuators.actuate`);
-4. advances the controller by forward Euler, ``z_{k+1} = z_k + T deriv(t_k, z_k, x_k, r_k)``
-   (the digital implementation);
+   (:func:`fahvctl.sim.actuators.actuate`), checks for divergence, updates the extremes and
+   records the sample when due;
+4. advances the controller by forward Euler, ``z_{k+1} = z_k + T dz`` (the digital
+   implementation);
 5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
    ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
 
-The loop is one numba function compiled with an explicit signature and the on-disk cache; the
-controller and reference functions enter it as first-class function values
-(:data:`fahvctl.sim.controllers.CONTROLLER_FUNCTION_TYPE`), so a new controller does not
-recompile the engine.
+Steps 3 to 5 are one compiled function, ``_after_update``. The compiled loop is one numba
+function compiled with an explicit signature and the on-disk cache; the controller and
+reference functions enter it as first-class function values
+(:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller does not recompile
+the engine. A plain-Python controller runs in the same loop at Python level, which calls the
+same ``_after_update`` at each sample, so both give identical results for the same law.
 
 A non-finite value, or alpha, V or h leaving the parameter set's ``[alpha_min, alpha_max]``,
 ``[V_min, V_max]``, ``[h_min, h_max]``, stops the run at that sample: the result then has

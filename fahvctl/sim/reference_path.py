@@ -80,7 +80,7 @@ def closed_loop_system(
     plant_params : VehicleParameters or str or None
         Parameter set.
     controller : Controller
-        Run in continuous time (its ``deriv`` integrated by the ODE solver).
+        Run in continuous time (the ``dx`` of its update integrated by the ODE solver).
     reference : Reference
         Reference generator.
     actuator : Actuator, optional

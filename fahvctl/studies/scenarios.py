@@ -133,16 +133,10 @@ class Scenario:
 
     def reference(self) -> Reference:
         """The prefiltered V and h reference (:data:`PREFILTERS`)."""
-        if self.prefilter == "fifth-order":
-            return smooth_prefilter_reference(
-                self.velocity,
-                self.altitude,
-                delta_velocity=self.delta_velocity,
-                delta_altitude=self.delta_altitude,
-                omega=self.omega,
-                zeta=self.zeta,
-            )
-        return prefilter_reference(
+        make = (
+            smooth_prefilter_reference if self.prefilter == "fifth-order" else prefilter_reference
+        )
+        return make(
             self.velocity,
             self.altitude,
             delta_velocity=self.delta_velocity,

@@ -8,11 +8,13 @@ file, the key, the problem and the allowed range, on one line.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
+from types import MappingProxyType
 
 from fahvctl.tomlfiles import TomlError, TomlFile, read_toml
 
-__all__ = ["DESIGN_DIR", "DesignFile", "read_design_file", "design_kind"]
+__all__ = ["DESIGN_DIR", "DesignFile", "read_design_file", "design_kind", "frozen"]
 
 DESIGN_DIR = Path(__file__).resolve().parent
 """Folder of the built-in design files."""
@@ -77,3 +79,22 @@ def read_design_file(source: str | Path, *, kind: str) -> DesignFile:
     if found != kind:
         raise df.error("meta.kind", f"expected {kind!r}, got {found!r}", repr(kind))
     return df
+
+
+def frozen(value):
+    """A loaded design as a frozen object: mappings become read-only, lists tuples, deeply.
+
+    Every design loader returns its result through this, so a design read once can be shared
+    (by a study's runs, and passed around) without being changed.
+
+    Examples
+    --------
+    >>> d = frozen({"gains": {"k": 1.0}, "offsets": [[0, 0]]})
+    >>> d["gains"]["k"], d["offsets"]
+    (1.0, ((0, 0),))
+    """
+    if isinstance(value, Mapping):
+        return MappingProxyType({k: frozen(v) for k, v in value.items()})
+    if isinstance(value, list | tuple):
+        return tuple(frozen(v) for v in value)
+    return value

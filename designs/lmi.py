@@ -20,12 +20,13 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from fahvctl.designs import statefeedback as law
-from fahvctl.designs.design_files import read_design_file
+from fahvctl.designs.design_files import frozen, read_design_file
 from fahvctl.errors import InputError
 from fahvctl.model import physics
 from fahvctl.model.linearize import jacobians
@@ -142,7 +143,7 @@ class LMIDesign:
         }
 
 
-def load_lmi_design(source: str | Path = "lmi") -> dict:
+def load_lmi_design(source: str | Path = "lmi") -> Mapping:
     """Read an LMI design file (see ``designs/lmi.toml``).
 
     Raises
@@ -178,26 +179,28 @@ def load_lmi_design(source: str | Path = "lmi") -> dict:
     if not 0 <= percent < 100:
         raise df.error("vertices.uncertainty_percent", "must be in [0, 100)")
     solver = df.string("certificate", "solver", "CLARABEL")
-    return {
-        "name": df.string("meta", "name"),
-        "operating_point": {
-            "model": df.string("operating_point", "model"),
-            "velocity": df.number("operating_point", "velocity", positive=True),
-            "altitude": df.number("operating_point", "altitude", positive=True),
-            "gamma": df.number("operating_point", "gamma"),
-        },
-        "trim_offsets": [tuple(float(v) for v in o) for o in offsets],
-        "uncertainty_percent": percent,
-        "uncertain_coefficients": list(names),
-        "scaling": df.numbers("scaling", _AUG, positive=True),
-        "input_scaling": df.numbers("input_scaling", physics.INPUT_NAMES, positive=True),
-        "decay_rate": df.number("certificate", "decay_rate", positive=True),
-        "margin": df.number("certificate", "margin", positive=True),
-        "condition_bound": df.number("certificate", "condition_bound", positive=True),
-        "solver": solver,
-        "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
-        "file": df.provenance(),
-    }
+    return frozen(
+        {
+            "name": df.string("meta", "name"),
+            "operating_point": {
+                "model": df.string("operating_point", "model"),
+                "velocity": df.number("operating_point", "velocity", positive=True),
+                "altitude": df.number("operating_point", "altitude", positive=True),
+                "gamma": df.number("operating_point", "gamma"),
+            },
+            "trim_offsets": [tuple(float(v) for v in o) for o in offsets],
+            "uncertainty_percent": percent,
+            "uncertain_coefficients": list(names),
+            "scaling": df.numbers("scaling", _AUG, positive=True),
+            "input_scaling": df.numbers("input_scaling", physics.INPUT_NAMES, positive=True),
+            "decay_rate": df.number("certificate", "decay_rate", positive=True),
+            "margin": df.number("certificate", "margin", positive=True),
+            "condition_bound": df.number("certificate", "condition_bound", positive=True),
+            "solver": solver,
+            "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
+            "file": df.provenance(),
+        }
+    )
 
 
 def _augmented(tp: TrimPoint):
@@ -277,7 +280,7 @@ def solve_lmi(trim_point: TrimPoint, design: dict | str | Path = "lmi") -> LMIDe
     """
     import cvxpy as cp
 
-    if not isinstance(design, dict):
+    if not isinstance(design, Mapping):
         design = load_lmi_design(design)
     verts = vertex_set(trim_point, design)
     S = np.array([design["scaling"][n] for n in _AUG])
@@ -395,7 +398,7 @@ def lmi_controller(
     """
     from fahvctl.errors import ResultFailure
 
-    if not isinstance(design, dict):
+    if not isinstance(design, Mapping):
         design = load_lmi_design(design)
     if trim_point is None:
         op = design["operating_point"]
@@ -412,7 +415,7 @@ def lmi_controller(
         design="fahvctl.designs.lmi",
         method="cvxpy SDP: common quadratic Lyapunov function, decay rate, minimum "
         "gain bound, over trims and aerodynamic-uncertainty vertices (reduced state)",
-        design_file=design["file"],
+        design_file=dict(design["file"]),
         extra={"certificate": sol.certificate()},
     )
 

@@ -11,13 +11,14 @@ with the input limits of the parameter set the controller is designed on.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 
 import control as ct
 import numpy as np
 
 from fahvctl.designs import statefeedback as law
-from fahvctl.designs.design_files import read_design_file
+from fahvctl.designs.design_files import frozen, read_design_file
 from fahvctl.model import physics
 from fahvctl.model.linearize import linearize
 from fahvctl.model.trim import TrimPoint, trim
@@ -28,7 +29,7 @@ __all__ = ["load_lqr_design", "lqr_gain", "lqr_controller", "create"]
 _NX = physics.N_STATES
 
 
-def load_lqr_design(source: str | Path = "lqr") -> dict:
+def load_lqr_design(source: str | Path = "lqr") -> Mapping:
     """Read an LQR design file.
 
     Parameters
@@ -50,23 +51,25 @@ def load_lqr_design(source: str | Path = "lqr") -> dict:
 
     Examples
     --------
-    >>> load_lqr_design()["max_inputs"]
+    >>> dict(load_lqr_design()["max_inputs"])
     {'Phi_c': 0.2, 'delta_e': 0.1}
     """
     df = read_design_file(source, kind="lqr")
-    return {
-        "name": df.string("meta", "name"),
-        "max_deviations": df.numbers("max_deviations", law.GAIN_STATE_NAMES, positive=True),
-        "max_inputs": df.numbers("max_inputs", physics.INPUT_NAMES, positive=True),
-        "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
-        "operating_point": {
-            "model": df.string("operating_point", "model"),
-            "velocity": df.number("operating_point", "velocity", positive=True),
-            "altitude": df.number("operating_point", "altitude", positive=True),
-            "gamma": df.number("operating_point", "gamma"),
-        },
-        "file": df.provenance(),
-    }
+    return frozen(
+        {
+            "name": df.string("meta", "name"),
+            "max_deviations": df.numbers("max_deviations", law.GAIN_STATE_NAMES, positive=True),
+            "max_inputs": df.numbers("max_inputs", physics.INPUT_NAMES, positive=True),
+            "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
+            "operating_point": {
+                "model": df.string("operating_point", "model"),
+                "velocity": df.number("operating_point", "velocity", positive=True),
+                "altitude": df.number("operating_point", "altitude", positive=True),
+                "gamma": df.number("operating_point", "gamma"),
+            },
+            "file": df.provenance(),
+        }
+    )
 
 
 def lqr_gain(trim_point: TrimPoint, design: dict):
@@ -134,7 +137,7 @@ def lqr_controller(
     >>> ctrl.state_names
     ('int_e_V', 'int_e_h')
     """
-    if not isinstance(design, dict):
+    if not isinstance(design, Mapping):
         design = load_lqr_design(design)
     if trim_point is None:
         op = design["operating_point"]
@@ -151,7 +154,7 @@ def lqr_controller(
         design="fahvctl.designs.lqr",
         method="ct.lqr with integral_action on V and h (13-state linearization), "
         "Bryson weights, back-calculation anti-windup",
-        design_file=design["file"],
+        design_file=dict(design["file"]),
         schedule_dynamic_pressure=schedule_dynamic_pressure,
         extra={"closed_loop_poles_max_real": float(np.max(np.real(poles)))},
     )

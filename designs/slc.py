@@ -19,12 +19,13 @@ filters' effect from the Lyapunov argument, and the adaptive parameter estimates
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 from numba import njit
 
-from fahvctl.designs.design_files import read_design_file
+from fahvctl.designs.design_files import frozen, read_design_file
 from fahvctl.model import layout as ix
 from fahvctl.model import physics
 from fahvctl.model.signals import X_ALPHA, X_GAMMA, X_H, X_PHI, X_Q, X_V
@@ -162,7 +163,7 @@ def _update_py(t, z, y, r, p, dz, out):
 _update = controller_function(_update_py)
 
 
-def load_slc_design(source: str | Path = "slc") -> dict:
+def load_slc_design(source: str | Path = "slc") -> Mapping:
     """Read a sequential-loop-closure design file (see ``designs/slc.toml``).
 
     Raises
@@ -176,19 +177,21 @@ def load_slc_design(source: str | Path = "slc") -> dict:
     10.0
     """
     df = read_design_file(source, kind="slc")
-    return {
-        "name": df.string("meta", "name"),
-        "operating_point": {
-            "model": df.string("operating_point", "model"),
-            "velocity": df.number("operating_point", "velocity", positive=True),
-            "altitude": df.number("operating_point", "altitude", positive=True),
-            "gamma": df.number("operating_point", "gamma"),
-        },
-        "gains": df.numbers("gains", GAIN_NAMES, positive=True),
-        "filters": df.numbers("command_filters", FILTER_NAMES, positive=True),
-        "limits": df.numbers("limits", ("gamma_max", "alpha_deviation"), positive=True),
-        "file": df.provenance(),
-    }
+    return frozen(
+        {
+            "name": df.string("meta", "name"),
+            "operating_point": {
+                "model": df.string("operating_point", "model"),
+                "velocity": df.number("operating_point", "velocity", positive=True),
+                "altitude": df.number("operating_point", "altitude", positive=True),
+                "gamma": df.number("operating_point", "gamma"),
+            },
+            "gains": df.numbers("gains", GAIN_NAMES, positive=True),
+            "filters": df.numbers("command_filters", FILTER_NAMES, positive=True),
+            "limits": df.numbers("limits", ("gamma_max", "alpha_deviation"), positive=True),
+            "file": df.provenance(),
+        }
+    )
 
 
 def loop_bandwidths(design: dict) -> dict:
@@ -245,7 +248,7 @@ def slc_controller(
     >>> slc_controller().state_names[:3]
     ('int_e_V', 'int_e_h', 'gamma_c')
     """
-    if not isinstance(design, dict):
+    if not isinstance(design, Mapping):
         design = load_slc_design(design)
     if trim_point is None:
         op = design["operating_point"]
@@ -276,7 +279,7 @@ def slc_controller(
             "method": "sequential loop closure: V by dynamic inversion through Phi; "
             "h -> gamma -> theta -> Q -> delta_e by command-filtered backstepping on the "
             "design model",
-            "design_file": design["file"],
+            "design_file": dict(design["file"]),
             "trim": {
                 "velocity": trim_point.velocity,
                 "altitude": trim_point.altitude,

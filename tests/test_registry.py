@@ -199,3 +199,29 @@ def test_designs_command_lists_the_registry(tmp_path):
     assert out.returncode == 0, out.stderr
     for name in registry.BUILTIN:
         assert name in out.stdout
+
+
+def test_simulate_refuses_a_horizon_shorter_than_one_sample(seed):
+    s, p, tp = seed
+    ctrl = fc.designs.create("lqr", tp)
+    for t_final in (0.0, 0.0004, -5.0):
+        with pytest.raises(ValueError, match="at least one sample"):
+            fc.simulate(p, ctrl, s.reference(), x0=tp, t_final=t_final)
+    assert fc.simulate(p, ctrl, s.reference(), x0=tp, t_final=0.001).final_time == 0.001
+
+
+def test_an_installed_entry_point_joins_the_registry(seed, tmp_path, monkeypatch):
+    """A package that declares ``[project.entry-points."fahvctl.designs"]`` appears by name
+    (the distribution's metadata is written by hand here, as pip would install it)."""
+    _, _, tp = seed
+    dist = tmp_path / "my_pid_pkg-0.1.dist-info"
+    dist.mkdir()
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-pid-pkg\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[fahvctl.designs]\nmy-pid = user_pid:create\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.syspath_prepend(str(PLUGINS))
+    assert "my-pid" in fc.designs.names()
+    entry = fc.designs.resolve("my-pid")
+    assert entry.source == "entry point (my-pid-pkg)"
+    ctrl = fc.designs.create("my-pid", tp)
+    assert ctrl.name == "user-pid" and ctrl.provenance["registry"]["name"] == "my-pid"

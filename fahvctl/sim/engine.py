@@ -526,7 +526,9 @@ def simulate(
     x0 : array_like, shape (13,) or TrimPoint
         Initial plant state (a :class:`~fahvctl.model.trim.TrimPoint` gives its ``states``).
     t_final : float
-        Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples.
+        Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples, at
+        least one (the result's ``final_time`` is the last sample's time: check it when the
+        horizon is not a whole number of samples).
     sample_time : float, optional
         Control period T [s] (default 1 ms, 1 kHz).
     substeps : int, optional
@@ -575,8 +577,11 @@ def simulate(
     if int(record_every) != record_every or record_every < 1:
         raise ValueError("record_every must be a positive integer")
     n_samples = int(round((t_final - t0) / sample_time))
-    if n_samples < 0:
-        raise ValueError("t_final must not be before t0")
+    if n_samples < 1:
+        raise ValueError(
+            f"the horizon t_final - t0 = {t_final - t0:g} s must hold at least one sample "
+            f"of {sample_time:g} s"
+        )
     if actuator is None:
         actuator = healthy_actuator(p)
     nz = controller.nstates

@@ -109,7 +109,10 @@ def test_unwritable_out_exits_2_before_work(cmd, capsys):
     t0 = time.perf_counter()
     assert main(cmd + ["--out", UNWRITABLE]) == 2
     err = capsys.readouterr().err
-    assert UNWRITABLE in err and len(err.strip().splitlines()) == 1
+    # A horizon that is not whole samples of a sample time (20 s at 1.5 ms) is rounded with
+    # a "note:" line (issue 10, input half); the failure itself is one line.
+    reasons = [ln for ln in err.strip().splitlines() if "note:" not in ln]
+    assert UNWRITABLE in err and len(reasons) == 1
     # no simulation ran: a run of any of these takes seconds (measured: > 3 s)
     assert time.perf_counter() - t0 < 3.0
 

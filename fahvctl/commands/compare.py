@@ -31,26 +31,51 @@ def _names(text: str | None, flag: str):
     return names
 
 
+def _controller_names() -> tuple[str, ...]:
+    """The registry's designs (built-in and installed plugins)."""
+    from fahvctl.designs.registry import names
+
+    return tuple(names())
+
+
 def register(sub) -> None:
     """Add the ``compare`` subcommand."""
+    from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, builtin_scenarios
+
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder")
     p.add_argument(
         "--overwrite",
         action="store_true",
-        help="replace an output folder that already holds files (replaced whole, at the end)",
+        help="replace an output folder that already holds files (replaced whole, at the end; "
+        "default: refuse)",
     )
     p.add_argument(
-        "--scenarios", metavar="LIST", help="comma-separated names or paths (default: all)"
+        "--scenarios",
+        metavar="LIST",
+        help="comma-separated scenario names or .toml paths; built-in: "
+        f"{', '.join(builtin_scenarios())} (default: {','.join(COMPARISON_SCENARIOS)})",
     )
-    p.add_argument("--controllers", metavar="LIST", help="comma-separated names (default: all)")
-    p.add_argument("--t-final", type=finite_float, default=None, help="horizon override [s]")
+    p.add_argument(
+        "--controllers",
+        metavar="LIST",
+        help=f"comma-separated registered designs ({', '.join(_controller_names())}) or "
+        "'package.module:function' specs (default: every built-in design)",
+    )
+    p.add_argument(
+        "--t-final",
+        type=finite_float,
+        default=None,
+        help="horizon override [s], at least one 1 ms sample; rounded to whole samples with "
+        "a note (default: each scenario's own t_final)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
 
 def run(args) -> int:
     """Run the study and write the report."""
+    from fahvctl.commands import checks
     from fahvctl.studies.compare import run_comparison, select, verdict
     from fahvctl.studies.outputs import check_study_target, study_folder
     from fahvctl.studies.report_html import write_report
@@ -59,11 +84,20 @@ def run(args) -> int:
     scenarios, controllers = select(
         _names(args.scenarios, "--scenarios"), _names(args.controllers, "--controllers")
     )
+    sample_time = 1e-3  # the comparison's sample time (run_comparison's default)
+    t_final = args.t_final
+    if t_final is not None:
+        t_final = checks.check_horizon(t_final, sample_time)
+    else:  # every scenario's own horizon, checked before any run
+        for s in scenarios:
+            checks.check_horizon(
+                s.t_final, sample_time, name=f"{s.origin}: maneuver.t_final", sample_name="1 ms"
+            )
     check_study_target(args.out, args.overwrite)
     comp = run_comparison(
         scenarios,
         controllers,
-        t_final=args.t_final,
+        t_final=t_final,
         progress=not args.no_progress,
         overrides=cli_options(args),
     )

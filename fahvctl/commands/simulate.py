@@ -10,6 +10,7 @@ from fahvctl.commands.common import (
     add_model_argument,
     finite_float,
     model_from_args,
+    positive_int,
     print_json,
 )
 
@@ -19,22 +20,71 @@ def register(sub) -> None:
     p = sub.add_parser(
         "simulate", help="sampled-data closed-loop run of one controller (default: the LQR)"
     )
-    p.add_argument("--velocity", type=finite_float, default=7846.4, help="trim airspeed [ft/s]")
-    p.add_argument("--altitude", type=finite_float, default=85000.0, help="trim altitude [ft]")
-    p.add_argument("--dv", type=finite_float, default=100.0, help="airspeed step [ft/s]")
-    p.add_argument("--dh", type=finite_float, default=1000.0, help="altitude step [ft]")
-    p.add_argument("--t-final", type=finite_float, default=200.0, help="duration [s]")
-    p.add_argument("--sample-time", type=finite_float, default=1e-3, help="control period [s]")
-    p.add_argument("--substeps", type=int, default=1, help="RK4 steps per sample")
-    p.add_argument("--record-every", type=int, default=10, help="decimation of the record")
+    f = finite_float
+    p.add_argument(
+        "--velocity",
+        type=f,
+        default=7846.4,
+        help="trim airspeed [ft/s], in (0, 30000] (default: 7846.4 ft/s)",
+    )
+    p.add_argument(
+        "--altitude",
+        type=f,
+        default=85000.0,
+        help="trim altitude [ft], in [0, 300000] (default: 85000 ft)",
+    )
+    p.add_argument(
+        "--dv",
+        type=f,
+        default=100.0,
+        help="airspeed step [ft/s], in [-10000, 10000] (default: 100 ft/s)",
+    )
+    p.add_argument(
+        "--dh",
+        type=f,
+        default=1000.0,
+        help="altitude step [ft], in [-100000, 100000] (default: 1000 ft)",
+    )
+    p.add_argument(
+        "--t-final",
+        type=f,
+        default=200.0,
+        help="duration [s], at least one sample; rounded to whole samples with a note "
+        "(default: 200 s)",
+    )
+    p.add_argument(
+        "--sample-time",
+        type=f,
+        default=1e-3,
+        help="control period [s], in (0, 1] (default: 0.001 s)",
+    )
+    p.add_argument(
+        "--substeps",
+        type=positive_int,
+        default=1,
+        help="RK4 steps per sample, 1 to 1000 (default: 1)",
+    )
+    p.add_argument(
+        "--record-every",
+        type=positive_int,
+        default=10,
+        help="record every Nth sample (default: 10 samples)",
+    )
     p.add_argument(
         "--loss-of-effectiveness",
-        type=finite_float,
+        type=f,
         default=None,
         metavar="E",
-        help="seed fault: effectiveness E on both channels from --fault-time on",
+        help="seed fault: effectiveness E in [0, 1] on both channels from --fault-time on "
+        "(default: no fault)",
     )
-    p.add_argument("--fault-time", type=finite_float, default=100.0, help="fault onset [s]")
+    p.add_argument(
+        "--fault-time",
+        type=f,
+        default=None,
+        help="fault onset [s], in [0, --t-final]; only with --loss-of-effectiveness "
+        "(default: 100 s)",
+    )
     p.add_argument(
         "--schedule-qbar",
         action="store_true",
@@ -45,7 +95,8 @@ def register(sub) -> None:
     p.add_argument(
         "--save",
         metavar="PATH",
-        help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz",
+        help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz "
+        "(default: not saved)",
     )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
@@ -78,6 +129,7 @@ def summary(result) -> dict:
 
 def run(args) -> int:
     """Trim, design, simulate; exit 1 if the trim fails or the run diverges."""
+    from fahvctl.commands import checks
     from fahvctl.designs.registry import create
     from fahvctl.errors import InputError
     from fahvctl.model.trim import trim
@@ -85,16 +137,27 @@ def run(args) -> int:
     from fahvctl.sim.engine import simulate
     from fahvctl.sim.references import prefilter_reference
 
-    if args.sample_time <= 0 or args.substeps < 1 or args.record_every < 1:
-        raise InputError("--sample-time must be positive; --substeps, --record-every >= 1")
+    checks.check_flight_condition(args)
+    t_final = checks.check_horizon(args.t_final, args.sample_time)
+    checks.argument("--substeps", args.substeps, low=1, high=checks.MAX_SUBSTEPS)
+    if args.loss_of_effectiveness is None:
+        if args.fault_time is not None:
+            raise InputError("--fault-time: given without a fault (allowed: only with "
+                             "--loss-of-effectiveness E)")  # fmt: skip
+    else:
+        checks.argument("--loss-of-effectiveness", args.loss_of_effectiveness, low=0.0, high=1.0)
+        if args.fault_time is None:
+            args.fault_time = 100.0
+        checks.argument("--fault-time", args.fault_time, low=0.0, high=t_final, units="s")
     if args.save is not None:
         from fahvctl.studies.outputs import save_target
 
         args.save = save_target(args.save)  # checked before any work
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, 0.0, params)
-    if not tp.success:
-        print(f"fahvctl simulate: {tp.message}", file=sys.stderr)
+    outside = checks.condition_outside_limits(tp)
+    if not tp.success or outside:
+        print(f"fahvctl simulate: {outside or tp.message}", file=sys.stderr)
         return 1
     options = {"schedule_dynamic_pressure": True} if args.schedule_qbar else {}
     ctrl = create(args.controller, tp, design=args.design, **options)
@@ -111,7 +174,7 @@ def run(args) -> int:
         ctrl,
         ref,
         x0=tp,
-        t_final=args.t_final,
+        t_final=t_final,
         sample_time=args.sample_time,
         substeps=args.substeps,
         record_every=args.record_every,

@@ -2,27 +2,28 @@
 
 At each sample instant ``t_k = t0 + k T`` the engine
 
-1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``;
-2. calls the controller once, ``update(t_k, z_k, x_k, r_k, p_c, dz, out)``,
-   ``u_cmd = out[:2]``;
+1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``, into a buffer the engine owns;
+2. calls the controller once, ``update(t_k, z_k, x_k, r_k, params, dz, out)``, into buffers
+   the engine owns; ``u_cmd = out[:2]``;
 3. applies the actuator and fault block to the held command, ``u_applied``
-   (:func:`fahvctl.sim.actuators.actuate`);
+   (:func:`fahvctl.sim.actuators.actuate`), checks for divergence, updates the extremes and
+   records the sample when due;
 4. advances the controller by forward Euler, ``z_{k+1} = z_k + T dz`` (the digital
    implementation);
 5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
    ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
 
-The loop is one numba function compiled with an explicit signature and the on-disk cache; the
-controller and reference functions enter it as first-class function values
-(:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller does not
-recompile the engine. Everything after the controller's update is one function,
-``_after_update`` (its pieces ``_check_sample``, ``_update_extremes``, ``_record_sample`` and
-``_rk4_plant_and_reference``), inlined into the compiled loop and called by the Python-level
-loop that runs plain-Python controllers, so both loops run the same arithmetic. The loop works
-on borrowed views of its buffers (:mod:`fahvctl.sim.borrow`: no reference counting per sample),
-allocates nothing per sample and releases the GIL, so :func:`simulate_many` can run it in
-threads.
+Steps 3 to 5 are one compiled function, ``_after_update`` (its pieces ``_check_sample``,
+``_update_extremes``, ``_record_sample`` and ``_rk4_plant_and_reference``). The compiled loop
+is one numba function compiled with an explicit signature and the on-disk cache, with
+``_after_update`` inlined; the controller and reference functions enter it as first-class
+function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller
+does not recompile the engine. A plain-Python controller runs in the same loop at Python
+level, which calls the same ``_after_update`` at each sample, so both give identical results
+for the same law. The loop works on borrowed views of its buffers (:mod:`fahvctl.sim.borrow`:
+no reference counting per sample), allocates nothing per sample and releases the GIL, so
+:func:`simulate_many` can run it in threads.
 
 A non-finite value, or alpha, V or h leaving the parameter set's ``[alpha_min, alpha_max]``,
 ``[V_min, V_max]``, ``[h_min, h_max]``, stops the run at that sample: the result then has
@@ -604,7 +605,9 @@ def simulate(
     x0 : array_like, shape (13,) or TrimPoint
         Initial plant state (a :class:`~fahvctl.model.trim.TrimPoint` gives its ``states``).
     t_final : float
-        Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples.
+        Final time [s]; the run has ``round((t_final - t0) / sample_time)`` samples, at
+        least one (the result's ``final_time`` is the last sample's time: check it when the
+        horizon is not a whole number of samples).
     sample_time : float, optional
         Control period T [s] (default 1 ms, 1 kHz).
     substeps : int, optional
@@ -653,8 +656,11 @@ def simulate(
     if int(record_every) != record_every or record_every < 1:
         raise ValueError("record_every must be a positive integer")
     n_samples = int(round((t_final - t0) / sample_time))
-    if n_samples < 0:
-        raise ValueError("t_final must not be before t0")
+    if n_samples < 1:
+        raise ValueError(
+            f"the horizon t_final - t0 = {t_final - t0:g} s must hold at least one sample "
+            f"of {sample_time:g} s"
+        )
     if actuator is None:
         actuator = healthy_actuator(p)
     nz = controller.nstates

@@ -237,7 +237,13 @@ def _numbers_table(results) -> list[str]:
 
 
 def write_seed_study(
-    out: Path, results, regularization=(), command: str = "", overrides: dict | None = None
+    out: Path,
+    results,
+    regularization=(),
+    command: str = "",
+    overrides: dict | None = None,
+    *,
+    notes: tuple[str, ...] = (),
 ) -> dict:
     """Write figures, metrics.json, time histories and report.md for the seed study.
 
@@ -253,6 +259,10 @@ def write_seed_study(
         The command that produced the study (for the report).
     overrides : dict, optional
         The options the study ran with (recorded in the provenance).
+    notes : tuple of str, optional
+        Warnings the command raised before the runs (an invalid design run on request, a
+        design operating-point field the study does not use); shown at the top of the
+        report and kept in ``metrics.json``.
 
     Returns
     -------
@@ -298,10 +308,15 @@ def write_seed_study(
         "cases": {cr.case.label: cr.summary() for cr in results},
         "regularization_sweep": {cr.case.label: cr.summary()["metrics"] for cr in regularization},
         "provenance": prov,
+        "notes": list(notes),
     }
     _write_json(out / "metrics.json", doc)
     (out / "design.toml").write_text(_design_text(head.design))
-    (out / "report.md").write_text(_report(head, results, regularization, prov, command, figures))
+    text = _report(head, results, regularization, prov, command, figures)
+    if notes:
+        title, _, rest = text.partition("\n\n")
+        text = title + "\n\n" + "".join(f"> **NOTE.** {n}\n>\n" for n in notes) + "\n" + rest
+    (out / "report.md").write_text(text)
     return doc
 
 
@@ -486,11 +501,18 @@ def _rigid_flexible(results) -> list[str]:
 
 
 def write_sample_time_study(
-    out: Path, results, rows, command: str = "", overrides: dict | None = None
+    out: Path,
+    results,
+    rows,
+    command: str = "",
+    overrides: dict | None = None,
+    *,
+    notes: tuple[str, ...] = (),
 ) -> dict:
     """Write the sample-time study's table (JSON, CSV), figure and a short report.
 
-    ``overrides``: the options the study ran with (recorded in the provenance).
+    ``overrides``: the options the study ran with (recorded in the provenance); ``notes``: as
+    for :func:`write_seed_study`.
     """
     import matplotlib
 
@@ -512,6 +534,7 @@ def write_sample_time_study(
         overrides,
     )
     doc = {"rows": rows, "provenance": prov, "cases": [cr.case.as_dict() for cr in results]}
+    doc["notes"] = list(notes)
     import csv
 
     keys = sorted({k for r in rows for k in r})
@@ -523,6 +546,8 @@ def write_sample_time_study(
     L = [
         "# Sample-time study",
         "",
+        *(f"> **NOTE.** {n}\n>" for n in notes),
+        *([""] if notes else []),
         f"- command: `{command}`" if command else "- command: (library call)",
         *_provenance_lines(prov),
     ]

@@ -13,23 +13,30 @@ an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an o
 ``[uncertainty]`` table of signed percentages applied to the truth model's coefficients (the
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
 ``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
-:class:`fahvctl.sim.actuators.Fault`, ``location`` included). Errors are
-:class:`fahvctl.errors.InputError` naming the file and the key.
+:class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
+:data:`_FAULT_REQUIRED`). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
+file, the key and the allowed range.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import math
-import tomllib
 from pathlib import Path
 from types import MappingProxyType
 
+from fahvctl import bounds
 from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
-from fahvctl.sim.actuators import FAULT_KINDS, Actuator, Fault, healthy_actuator
+from fahvctl.sim.actuators import (
+    FAULT_KINDS,
+    FAULT_LOCATIONS,
+    Actuator,
+    Fault,
+    healthy_actuator,
+)
 from fahvctl.sim.references import Reference, prefilter_reference, smooth_prefilter_reference
+from fahvctl.tomlfiles import TomlError, TomlFile, read_toml, suggest
 
 __all__ = [
     "SCENARIO_DIR",
@@ -37,6 +44,7 @@ __all__ = [
     "COMPARISON_SCENARIOS",
     "SEED_SCENARIOS",
     "Scenario",
+    "ScenarioError",
     "builtin_scenarios",
     "load_scenario",
 ]
@@ -133,16 +141,10 @@ class Scenario:
 
     def reference(self) -> Reference:
         """The prefiltered V and h reference (:data:`PREFILTERS`)."""
-        if self.prefilter == "fifth-order":
-            return smooth_prefilter_reference(
-                self.velocity,
-                self.altitude,
-                delta_velocity=self.delta_velocity,
-                delta_altitude=self.delta_altitude,
-                omega=self.omega,
-                zeta=self.zeta,
-            )
-        return prefilter_reference(
+        make = (
+            smooth_prefilter_reference if self.prefilter == "fifth-order" else prefilter_reference
+        )
+        return make(
             self.velocity,
             self.altitude,
             delta_velocity=self.delta_velocity,
@@ -226,14 +228,48 @@ def builtin_scenarios() -> tuple[str, ...]:
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 
-def _err(path, key, problem) -> InputError:
-    return InputError(" ".join(f"{path}: {key}: {problem}".split()))
+class ScenarioError(TomlError):
+    """A scenario file that cannot be used (file, key, problem, allowed range; exit 2)."""
 
 
-def _number(path, key, raw) -> float:
-    if isinstance(raw, bool) or not isinstance(raw, int | float) or not math.isfinite(raw):
-        raise _err(path, key, f"expected a finite number, got {raw!r}")
-    return float(raw)
+_FAULT_REQUIRED = {
+    "none": (),
+    "loss_of_effectiveness": ("t_fault", "effectiveness"),
+    "stuck": ("t_fault",),
+    "float": ("t_fault",),
+    "bias": ("t_fault", "bias"),
+    "ramp": ("t_fault", "effectiveness", "duration"),
+}
+"""Keys each fault kind needs: without them the fault would silently do nothing."""
+
+_MAX_HORIZON = bounds.MAX_HORIZON
+
+
+_DEFAULT_SAMPLE_TIME = 1e-3
+"""``Scenario.sample_time`` when ``[simulation]`` gives none [s]."""
+
+
+def _check_horizon(doc, t_final: float, sample_time: float) -> None:
+    """A whole number of samples, at least one and at most :data:`fahvctl.bounds.MAX_SAMPLES`."""
+    ratio = t_final / sample_time
+    if ratio < 1 - 1e-9:
+        raise doc.error(
+            "maneuver.t_final",
+            f"{t_final:g} s is shorter than one sample",
+            f">= simulation.sample_time = {sample_time:g} s",
+        )
+    if ratio > bounds.MAX_SAMPLES:
+        raise doc.error(
+            "simulation.sample_time",
+            f"{sample_time:g} s gives {ratio:.3g} samples over {t_final:g} s",
+            f"at most {bounds.MAX_SAMPLES:,} samples",
+        )
+    if abs(round(ratio) - ratio) > 1e-6:
+        raise doc.error(
+            "maneuver.t_final",
+            f"{t_final:g} s is not a whole number of samples of {sample_time:g} s",
+            "a multiple of simulation.sample_time",
+        )
 
 
 def load_scenario(source: str | Path) -> Scenario:
@@ -242,7 +278,9 @@ def load_scenario(source: str | Path) -> Scenario:
     Raises
     ------
     fahvctl.errors.InputError
-        Unknown name, unreadable or malformed file, missing or bad key.
+        Unknown name, unreadable or malformed file, missing or bad key, a value outside
+        its range (a :class:`ScenarioError`, one line naming the file, the key and the
+        allowed range).
 
     Examples
     --------
@@ -254,107 +292,121 @@ def load_scenario(source: str | Path) -> Scenario:
     if path.suffix != ".toml":
         path = SCENARIO_DIR / f"{source}.toml"
         if not path.exists():
-            raise InputError(
-                f"unknown scenario {source!r}; built-in: {', '.join(builtin_scenarios())}"
+            names = builtin_scenarios()
+            raise ScenarioError(
+                str(source),
+                "",
+                "unknown scenario" + suggest(source, names),
+                "built-in: " + ", ".join(names),
             )
-    try:
-        raw = path.read_bytes()
-        data = tomllib.loads(raw.decode("utf-8"))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read scenario: {exc.strerror}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(" ".join(f"{path}: not valid TOML: {exc}".split())) from None
-    unknown = sorted(set(data) - {"meta", "maneuver", "simulation", "uncertainty", "faults"})
-    if unknown:
-        raise _err(path, unknown[0], "unknown section")
-    meta = data.get("meta", {})
-    if not isinstance(meta.get("name"), str):
-        raise _err(path, "meta.name", "missing string")
-    man = data.get("maneuver")
-    if not isinstance(man, dict):
-        raise _err(path, "[maneuver]", "missing section")
+    doc = read_toml(path, what="scenario", error_type=ScenarioError)
+    data = doc.data
+    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults"))
+    meta = doc.section("meta", required=False)
+    doc.string("meta", "name")
+    doc.section("maneuver")
+    doc.check_keys("maneuver", [*_MANEUVER, "prefilter"])
     values = {}
+    ranges = {
+        "velocity": bounds.VELOCITY,
+        "altitude": bounds.ALTITUDE,
+        "delta_velocity": bounds.DELTA_VELOCITY,
+        "delta_altitude": bounds.DELTA_ALTITUDE,
+        "omega": {"low": 0.0, "high": 1000.0, "low_open": True, "units": "rad/s"},
+        "zeta": {"low": 0.0, "high": 100.0, "low_open": True},
+        "t_final": {"low": 0.0, "high": _MAX_HORIZON, "low_open": True, "units": "s"},
+    }
     for key, kind in _MANEUVER.items():
-        if key not in man:
-            raise _err(path, f"maneuver.{key}", "missing key")
         if kind is str:
-            if not isinstance(man[key], str):
-                raise _err(path, f"maneuver.{key}", "expected a string")
-            values[key] = man[key]
+            values[key] = doc.string("maneuver", key)
         else:
-            values[key] = _number(path, f"maneuver.{key}", man[key])
-    if "prefilter" in man:
-        if man["prefilter"] not in PREFILTERS:
-            raise _err(path, "maneuver.prefilter", f"must be one of {PREFILTERS}")
-        values["prefilter"] = man["prefilter"]
-    extra = sorted(set(man) - set(_MANEUVER) - {"prefilter"})
-    if extra:
-        raise _err(path, f"maneuver.{extra[0]}", "unknown key")
-    for key in ("velocity", "altitude", "omega", "zeta", "t_final"):
-        if not values[key] > 0:
-            raise _err(path, f"maneuver.{key}", "must be positive")
-    sim = data.get("simulation", {})
-    if not isinstance(sim, dict):
-        raise _err(path, "[simulation]", "not a table")
-    extra = sorted(set(sim) - set(_SIMULATION))
-    if extra:
-        raise _err(path, f"simulation.{extra[0]}", f"unknown key (expected {list(_SIMULATION)})")
-    if "sample_time" in sim:
-        values["sample_time"] = _number(path, "simulation.sample_time", sim["sample_time"])
-        if not values["sample_time"] > 0:
-            raise _err(path, "simulation.sample_time", "must be positive")
-    if "record_every" in sim:
-        every = sim["record_every"]
+            values[key] = doc.number("maneuver", key, **ranges[key])
+    if doc.has("maneuver.prefilter"):
+        values["prefilter"] = doc.choice("maneuver", "prefilter", PREFILTERS)
+    if doc.section("simulation", required=False):
+        doc.check_keys("simulation", _SIMULATION)
+    if doc.has("simulation.sample_time"):
+        values["sample_time"] = doc.number("simulation", "sample_time", **bounds.SAMPLE_TIME)
+    if doc.has("simulation.record_every"):
+        every = doc.get("simulation.record_every")
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
-            raise _err(path, "simulation.record_every", "must be a positive integer")
+            raise doc.error(
+                "simulation.record_every", f"must be a positive integer, got {every!r}", ">= 1"
+            )
         values["record_every"] = every
-    unc = data.get("uncertainty", {})
-    if not isinstance(unc, dict):
-        raise _err(path, "[uncertainty]", "not a table")
-    uncertainty = {k: _number(path, f"uncertainty.{k}", v) for k, v in unc.items()}
-    for k, v in uncertainty.items():
-        if v <= -100:
-            raise _err(path, f"uncertainty.{k}", "a change of -100 % or less flips or zeroes it")
+    _check_horizon(doc, values["t_final"], values.get("sample_time", _DEFAULT_SAMPLE_TIME))
+    unc = doc.section("uncertainty", required=False)
+    uncertainty = {
+        k: doc.number("uncertainty", k, low=-100.0, high=1000.0, low_open=True, units="%")
+        for k in unc
+    }
     faults = []
     raw_faults = data.get("faults", [])
     if not isinstance(raw_faults, list):
-        raise _err(path, "faults", "expected [[faults]] entries")
+        raise doc.error("faults", "expected [[faults]] entries")
     for i, f in enumerate(raw_faults):
         where = f"faults[{i}]"
         if not isinstance(f, dict):
-            raise _err(path, where, "not a table")
-        bad = sorted(set(f) - set(_FAULT_KEYS))
-        if bad:
-            raise _err(path, f"{where}.{bad[0]}", f"unknown key (expected {list(_FAULT_KEYS)})")
-        channel = f.get("channel")
-        if channel not in _CHANNELS:
-            raise _err(path, f"{where}.channel", f"must be one of {_CHANNELS}, got {channel!r}")
-        kind = f.get("kind")
-        if kind not in FAULT_KINDS:
-            raise _err(path, f"{where}.kind", f"must be one of {FAULT_KINDS}, got {kind!r}")
+            raise doc.error(where, "not a table")
+        entry = TomlFile(doc.path, {where: f}, doc.sha256, ScenarioError)  # reads faults[i].key
+        entry.check_keys(where, _FAULT_KEYS)
+        channel = entry.choice(where, "channel", _CHANNELS)
+        kind = entry.choice(where, "kind", FAULT_KINDS)
+        for key in _FAULT_REQUIRED[kind]:
+            if key not in f:
+                raise doc.error(
+                    f"{where}.{key}",
+                    f"missing: a {kind!r} fault needs {', '.join(_FAULT_REQUIRED[kind])}",
+                )
+        limits = {
+            "t_fault": {"low": 0.0, "high": _MAX_HORIZON, "units": "s"},
+            "effectiveness": {"low": 0.0, "high": 1.0},
+            "bias": {"low": -10.0, "high": 10.0},
+            "duration": {"low": 0.0, "high": _MAX_HORIZON, "units": "s"},
+        }
+        if kind == "ramp":
+            limits["duration"]["low_open"] = True
         fields = {
-            k: _number(path, f"{where}.{k}", f[k])
+            k: entry.number(where, k, **limits[k])
             for k in ("t_fault", "effectiveness", "bias", "duration")
             if k in f
         }
         if "location" in f:
-            fields["location"] = f["location"]
+            fields["location"] = entry.choice(where, "location", FAULT_LOCATIONS)
         try:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:
-            raise _err(path, where, str(exc)) from None
+            raise doc.error(where, str(exc)) from None
     try:
-        load_parameters(values["model"]).with_values(**dict.fromkeys(uncertainty, 1.0))
-    except KeyError as exc:
-        raise _err(path, "uncertainty", str(exc)) from None
-    except Exception as exc:  # noqa: BLE001 - a bad parameter-set name, reported as input
-        raise _err(path, "maneuver.model", str(exc)) from None
+        base = load_parameters(values["model"])
+    except InputError as exc:
+        raise doc.error("maneuver.model", str(exc)) from None
+    for key, start, step, units in (
+        ("velocity", values["velocity"], values["delta_velocity"], "ft/s"),
+        ("altitude", values["altitude"], values["delta_altitude"], "ft"),
+    ):
+        short = "V" if key == "velocity" else "h"
+        lo, hi = base[f"{short}_min"], base[f"{short}_max"]
+        for what, value in (("", start), (f" + delta_{key}", start + step)):
+            if not lo <= value <= hi:
+                raise doc.error(
+                    f"maneuver.{key}" if not what else f"maneuver.delta_{key}",
+                    f"{key}{what} = {value:g} {units} lies outside the trusted range of the "
+                    f"model {values['model']!r}",
+                    f"[{lo:g}, {hi:g}] {units} (limits.{short}_min, limits.{short}_max)",
+                )
+    for k in uncertainty:
+        if k not in base.coefficients:
+            raise doc.error(
+                f"uncertainty.{k}",
+                "not a coefficient of the model" + suggest(k, base.coefficients),
+            )
     return Scenario(
         name=meta["name"],
         description=str(meta.get("description", "")),
         uncertainty=MappingProxyType(uncertainty),
         faults=tuple(faults),
         origin=str(path),
-        sha256=hashlib.sha256(raw).hexdigest(),
+        sha256=doc.sha256,
         **values,
     )

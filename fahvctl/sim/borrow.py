@@ -33,11 +33,13 @@ def _data_pointer(typingctx, arr):
     return sig, codegen
 
 
-@njit(inline="always")
+@njit(cache=True)
 def borrow(arr):
     """A view of ``arr`` (C-contiguous) without reference counting; see the module doc.
 
-    From Python (the engine's Python-level loop) it is the identity.
+    From Python (the engine's Python-level loop) it is the identity. A plain compiled
+    function, not a numba-level inline: LLVM inlines it, and the null reference-count pointer
+    then folds away (the per-sample time is the same either way).
     """
     return carray(_data_pointer(arr), arr.shape)
 

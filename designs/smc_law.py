@@ -34,7 +34,6 @@ linearizes (:mod:`fahvctl.model.layout`), starting at :data:`P_VEHICLE`.
 
 from math import sqrt
 
-import numpy as np
 from numba import njit
 
 from fahvctl.model._iolin_generated import io_chain_into
@@ -54,6 +53,7 @@ from fahvctl.model.signals import (
     X_H,
     X_V,
 )
+from fahvctl.sim.borrow import stack_buffer
 from fahvctl.sim.signals import (
     N_COMMANDS,
     OUT_DELTA_E_CMD,
@@ -157,7 +157,7 @@ def smc_evaluate(z, y, r, p, dz, out):
     out : ndarray, shape (10,)
         Destination for ``(Phi_c, delta_e)`` and :data:`DIAGNOSTIC_NAMES`.
     """
-    chain = np.empty(N_CHAIN)
+    chain = stack_buffer(N_CHAIN)  # scratch on the stack: no allocation per sample
     if y[X_V] > 1.0:
         io_chain_into(y, p[P_VEHICLE:], chain)
     else:

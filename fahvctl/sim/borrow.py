@@ -15,9 +15,10 @@ Nothing is copied and no arithmetic changes.
 """
 
 from numba import carray, njit, types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
-__all__ = ["borrow", "keep_alive"]
+__all__ = ["borrow", "keep_alive", "stack_buffer"]
 
 
 @intrinsic
@@ -48,3 +49,25 @@ def borrow(arr):
 def keep_alive(arrays):
     """Use the tuple ``arrays`` at this point, so the caller does not release them earlier."""
     return len(arrays)
+
+
+@intrinsic
+def _stack_pointer(typingctx, size):
+    """A pointer to ``size`` float64 on the calling function's stack (``size`` a literal)."""
+    if not isinstance(size, types.IntegerLiteral):
+        return None
+    n = size.literal_value
+    sig = types.CPointer(types.float64)(size)
+
+    def codegen(context, builder, signature, args):
+        return cgutils.alloca_once(builder, context.get_value_type(types.float64), size=n)
+
+    return sig, codegen
+
+
+@njit(inline="always")
+def stack_buffer(size):
+    """A scratch float64 vector of ``size`` (a compile-time constant) on the stack of the
+    compiled function that calls it: no allocation, no reference count. It lives as long as
+    that call; never return it or store it. Compiled code only."""
+    return carray(_stack_pointer(size), size)

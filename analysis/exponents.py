@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 EXPONENT_TOLERANCE = Fraction(1, 10**9)
-"""Largest |a_(i-1) - a_i a_(i+1) / (2 a_(i+1) - a_i)| accepted (absolute, dimensionless)."""
+"""Largest ``|a_(i-1) - a_i a_(i+1) / (2 a_(i+1) - a_i)|`` accepted (absolute, dimensionless)."""
 
 
 def _exact(a) -> Fraction:
@@ -119,7 +119,7 @@ def check_exponent_recursion(
     Returns
     -------
     CheckResult
-        ``exponents.<chain>.recursion``; ``value`` is the largest |residual|.
+        ``exponents.<chain>.recursion``; ``value`` is the largest ``|residual|``.
 
     Examples
     --------

@@ -5,7 +5,7 @@ Velocity by dynamic inversion through ``Phi``; altitude -> flight-path angle -> 
 command filter that supplies its value and derivative. The forces come from
 :func:`fahvctl.model.physics.forces` evaluated with the *design-model* parameter vector (no elastic
 forces, no elevator and canard lift and drag), stored in the controller's parameter vector
-from :data:`P_VEHICLE` on; nothing here restates the physics. See ``designs/slc.toml`` for the
+from ``P_VEHICLE`` on; nothing here restates the physics. See ``designs/slc.toml`` for the
 loop structure and the bandwidth choices.
 
 Controller state ``z = (int_e_V, int_e_h, gamma_c, gamma_c_dot, theta_c, theta_c_dot, Q_c,

@@ -36,7 +36,7 @@ __all__ = [
 ]
 
 DEFAULT_DET_FLOOR = 1e3
-"""|det B| [ft^2/s^7/rad] below which the law refuses to invert B (about 1/500 of its value
+"""``|det B|`` [ft^2/s^7/rad] below which the law refuses to invert B (about 1/500 of its value
 near the Mach 8 / 85 kft trim, ~5e5 to 1e6; see ``fahvctl.model.iolin.input_matrix_map``)."""
 
 

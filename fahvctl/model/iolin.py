@@ -89,7 +89,7 @@ def io_chain(x, p):
 
     Notes
     -----
-    :func:`io_chain_into` writes the same 11 numbers (:data:`OUTPUT_NAMES`) into a
+    :func:`io_chain_into` writes the same 11 numbers (``OUTPUT_NAMES``) into a
     preallocated array, for use inside a numba loop without allocation.
     """
     out = np.empty(N_CHAIN)

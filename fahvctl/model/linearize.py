@@ -38,9 +38,9 @@ class Mode:
     pole : complex
         Pole [rad/s] (the one with non-negative imaginary part for a pair).
     frequency : float
-        Natural frequency |pole| [rad/s].
+        Natural frequency ``|pole|`` [rad/s].
     damping : float
-        Damping ratio -Re(pole)/|pole| (1 for a real stable pole, -1 for real unstable).
+        Damping ratio ``-Re(pole)/|pole|`` (1 for a real stable pole, -1 for real unstable).
     classification : str
         ``short period``, ``phugoid``, ``altitude``, ``engine``, ``elastic mode i`` or
         ``other``.

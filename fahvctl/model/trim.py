@@ -22,6 +22,7 @@ from fahvctl.model import physics
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 
 __all__ = [
+    "RESIDUAL_TOLERANCE",
     "SPEED_OF_SOUND_85KFT",
     "TrimError",
     "TrimPoint",

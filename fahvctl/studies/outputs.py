@@ -39,6 +39,7 @@ from fahvctl.errors import InputError
 __all__ = [
     "MANIFEST",
     "NotAResultsFolder",
+    "SAVE_NAME",
     "Verification",
     "check_writable",
     "check_study_target",

@@ -14,7 +14,7 @@ an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an o
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
 ``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
 :class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
-:data:`_FAULT_REQUIRED`). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+``_FAULT_REQUIRED``). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
 path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
 file, the key and the allowed range.
 """

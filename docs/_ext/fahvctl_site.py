@@ -7,7 +7,8 @@ At ``builder-inited`` it writes (into folders that git ignores):
 - ``docs/tutorials/``: copies of ``notebooks/*.ipynb``, which myst-nb executes.
 
 Directives, each rendering a table from the code or data that defines it (so nothing is
-written twice):
+written twice). The text they take from docstrings is reStructuredText, so a Markdown page
+calls them inside an ``{eval-rst}`` block:
 
 ``fahvctl-public-api``
     The curated names of ``import fahvctl as fc`` (``fahvctl.__all__``), linked to where they
@@ -59,8 +60,9 @@ API_GROUPS = (
     ("fahvctl.commands", "The command line's subcommands"),
 )
 """The packages of the API reference, in the order the data flows."""
-MEMBERS = "   :members:\n   :undoc-members:\n"
-"""A module page documents its public names: ``__all__`` where the module has one."""
+MEMBERS = "   :members:\n"
+"""A module page documents its public names (``__all__`` where the module has one) that have
+a docstring; a class's fields are documented in its numpydoc ``Attributes`` section."""
 
 
 # --- generated sources ------------------------------------------------------------------------
@@ -204,6 +206,11 @@ class _Directive(SphinxDirective):
         rendered, messages = self.parse_inline(f":py:{role}:`{text or target} <{target}>`")
         return [*rendered, *messages]
 
+    def rst(self, text: str) -> list[nodes.Node]:
+        """Inline reStructuredText (docstring markup: roles, literals), parsed in place."""
+        rendered, messages = self.parse_inline(text)
+        return [*rendered, *messages]
+
     def paragraph(self, *parts) -> nodes.paragraph:
         para = nodes.paragraph()
         for part in parts:
@@ -231,7 +238,7 @@ class PublicApi(_Directive):
                     role = "exc"
             label = nodes.inline(ids=[f"fahvctl.{name}"])
             label += _code(f"fc.{name}")
-            rows.append([[label], self.ref(role, target, target), _first_line(obj)])
+            rows.append([[label], self.ref(role, target, target), self.rst(_first_line(obj))])
             if role != "mod":
                 # fahvctl.trim and the like resolve to this row (the object is documented
                 # once, where it is defined)
@@ -369,7 +376,7 @@ class DesignSchema(_Directive):
                 need = "optional"
             else:
                 need = f"optional (default {f.default!r})"
-            rows.append([[_code(f"{f.section}.{f.key}")], f.kind, need, f.doc])
+            rows.append([[_code(f"{f.section}.{f.key}")], f.kind, need, self.rst(f.doc)])
         return [_table(["key", "kind", "required", "meaning"], rows, [4, 2, 3, 7])]
 
 
@@ -378,7 +385,11 @@ def _attributes(cls) -> dict[str, tuple[str, str]]:
     from numpydoc.docscrape import NumpyDocString
 
     found = {}
-    for param in NumpyDocString(inspect.getdoc(cls) or "")["Attributes"]:
+    try:
+        attributes = NumpyDocString(inspect.getdoc(cls) or "")["Attributes"]
+    except Exception:  # noqa: BLE001 - a docstring numpydoc cannot read has no attributes here
+        return found
+    for param in attributes:
         for name in param.name.split(","):
             found[name.strip()] = (param.type, " ".join(" ".join(param.desc).split()))
     return found
@@ -406,13 +417,15 @@ class ScenarioSchema(_Directive):
             [[_code("meta.description")], "string", "optional", "free text"],
         ]
         for key, kind in scenarios._MANEUVER.items():
-            rows.append([[_code(f"maneuver.{key}")], kind_of(kind), "required", describe(key)[1]])
+            rows.append(
+                [[_code(f"maneuver.{key}")], kind_of(kind), "required", self.rst(describe(key)[1])]
+            )
         rows.append(
             [
                 [_code("maneuver.prefilter")],
                 "string",
                 f"optional (default {scenarios.Scenario.prefilter!r})",
-                "one of " + ", ".join(scenarios.PREFILTERS) + "; " + describe("prefilter")[1],
+                "one of " + ", ".join(scenarios.PREFILTERS),
             ]
         )
         for key, kind in scenarios._SIMULATION.items():
@@ -422,7 +435,7 @@ class ScenarioSchema(_Directive):
                     [_code(f"simulation.{key}")],
                     kind_of(kind),
                     f"optional (default {default!r})",
-                    describe(key)[1],
+                    self.rst(describe(key)[1]),
                 ]
             )
         rows.append(
@@ -430,7 +443,7 @@ class ScenarioSchema(_Directive):
                 [_code("uncertainty.<coefficient>")],
                 "number",
                 "optional",
-                describe("uncertainty")[1] + " (a coefficient name of the parameter set)",
+                self.rst(describe("uncertainty")[1] + " (a coefficient of the parameter set)"),
             ]
         )
         channels = getattr(scenarios, "_CHANNELS", ("Phi_c", "delta_e", "both"))
@@ -447,7 +460,7 @@ class ScenarioSchema(_Directive):
                     need = f"optional (default {default!r})"
                 if key == "kind":
                     text = "one of " + ", ".join(actuators.FAULT_KINDS)
-            rows.append([[_code(f"faults[].{key}")], kind, need, text])
+            rows.append([[_code(f"faults[].{key}")], kind, need, self.rst(text)])
         out = [_table(["key", "type", "required", "meaning"], rows, [4, 2, 3, 7])]
         required = getattr(scenarios, "_FAULT_REQUIRED", None)
         if required:
@@ -467,7 +480,7 @@ class Scenarios(_Directive):
         from fahvctl.studies import scenarios
 
         rows = []
-        for name in scenarios.builtin_scenarios():
+        for name in dict.fromkeys(scenarios.builtin_scenarios()):  # each name once
             s = scenarios.load_scenario(name)
             where = []
             if name in scenarios.COMPARISON_SCENARIOS:
@@ -500,7 +513,7 @@ class Designs(_Directive):
         from fahvctl import designs
 
         rows = [
-            [[_code(e.name)], [_code(e.target)], e.design_file or "-", e.description]
+            [[_code(e.name)], [_code(e.target)], e.design_file or "-", self.rst(e.description)]
             for e in designs.entries()
         ]
         return [_table(["name", "factory", "design file", "what"], rows, [2, 4, 2, 7])]
@@ -604,14 +617,23 @@ def _on_missing_reference(app, env, node, contnode):
     if node.get("refdomain") != "py":
         return None
     target = node["reftarget"].lstrip("~.")
-    modname = node.get("py:module")
+    modname, classname = node.get("py:module"), node.get("py:class")
     candidates = [target]
     if modname and not target.startswith("fahvctl"):
         candidates.insert(0, f"{modname}.{target}")
+        if classname:
+            candidates.insert(0, f"{modname}.{classname}.{target}")
     domain = env.get_domain("py")
     for candidate in candidates:
         if not candidate.startswith("fahvctl."):
             continue
+        owner, _, attr = candidate.rpartition(".")
+        if owner in domain.objects and inspect.isclass(cls := _lookup(owner)):
+            if attr in _attributes(cls):
+                # a field documented in its class's Attributes section: link to the class
+                return domain.resolve_xref(
+                    env, node["refdoc"], app.builder, "obj", owner, node, contnode
+                )
         obj = _lookup(candidate)
         if obj is None:
             continue

@@ -20,13 +20,16 @@ Beside the layers, imported by any of them and importing nothing else from fahvc
 TOML reader, its error family and the did-you-mean helper) and ``fahvctl.bounds`` (the input
 ranges every path shares).
 
-The names below are the curated public API (``import fahvctl as fc``)::
+The names below are the curated public API (``import fahvctl as fc``):
 
-    p = fc.load_parameters("flexible")
-    tp = fc.trim(7710.0, 85000.0, 0.0, p)
-    lin = fc.linearize(fc.plant_system(p), tp)
-    ctrl = fc.designs.create("smc", tp)
-    scenario = fc.load_scenario("seed-flexible-paper")
+>>> import fahvctl as fc
+>>> p = fc.load_parameters("flexible")
+>>> tp = fc.trim(7710.0, 85000.0, 0.0, p)
+>>> tp.success
+True
+>>> lin = fc.linearize(fc.plant_system(p), tp)
+>>> ctrl = fc.designs.create("afts-smc", tp)
+>>> scenario = fc.load_scenario("seed-fault")
 """
 
 from importlib.metadata import PackageNotFoundError, version

@@ -516,7 +516,7 @@ class Designs(_Directive):
             [[_code(e.name)], [_code(e.target)], e.design_file or "-", self.rst(e.description)]
             for e in designs.entries()
         ]
-        return [_table(["name", "factory", "design file", "what"], rows, [2, 4, 2, 7])]
+        return [_table(["name", "factory", "design file", "what"], rows, [3, 5, 2, 6])]
 
 
 def seed_metrics(work: Path) -> dict:

@@ -173,6 +173,7 @@ def test_builtin_scenarios_load():
 
     names = builtin_scenarios()
     assert {"nominal", "seed-fault", "elevator-stuck", "aero-uncertainty"} <= set(names)
+    assert len(names) == len(set(names)), names  # each scenario listed once
     s = load_scenario("aero-uncertainty")
     truth, nominal = s.truth_parameters(), s.nominal_parameters()
     # oracle: the file's +10 % on CL_a applied to the nominal value (rel. 1e-12)

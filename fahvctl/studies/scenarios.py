@@ -224,7 +224,7 @@ SEED_SCENARIOS = ("seed-fault", "seed-fault-rigid")
 def builtin_scenarios() -> tuple[str, ...]:
     """Names of every built-in scenario: the comparison's in study order, then the rest."""
     found = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
-    order = COMPARISON_SCENARIOS + SEED_SCENARIOS
+    order = tuple(dict.fromkeys(COMPARISON_SCENARIOS + SEED_SCENARIOS))  # each name once
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 

@@ -14,7 +14,7 @@ an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an o
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
 ``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
 :class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
-:data:`_FAULT_REQUIRED`). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+``_FAULT_REQUIRED``). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
 path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
 file, the key and the allowed range.
 """
@@ -224,7 +224,7 @@ SEED_SCENARIOS = ("seed-fault", "seed-fault-rigid")
 def builtin_scenarios() -> tuple[str, ...]:
     """Names of every built-in scenario: the comparison's in study order, then the rest."""
     found = {p.stem for p in SCENARIO_DIR.glob("*.toml")}
-    order = COMPARISON_SCENARIOS + SEED_SCENARIOS
+    order = tuple(dict.fromkeys(COMPARISON_SCENARIOS + SEED_SCENARIOS))  # each name once
     return tuple(n for n in order if n in found) + tuple(sorted(found - set(order)))
 
 

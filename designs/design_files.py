@@ -31,6 +31,17 @@ class DesignFile(TomlFile):
         options.setdefault("allow_inf", True)
         return super().number(section, key, **options)
 
+    def operating_point(self) -> dict:
+        """The ``[operating_point]`` table every comparison design file has: ``model`` (a
+        parameter set), ``velocity`` [ft/s], ``altitude`` [ft] (both positive), ``gamma``
+        [rad]."""
+        return {
+            "model": self.string("operating_point", "model"),
+            "velocity": self.number("operating_point", "velocity", positive=True),
+            "altitude": self.number("operating_point", "altitude", positive=True),
+            "gamma": self.number("operating_point", "gamma"),
+        }
+
 
 def _resolve(source: str | Path) -> Path:
     path = Path(source)

@@ -182,12 +182,7 @@ def load_lmi_design(source: str | Path = "lmi") -> Mapping:
     return frozen(
         {
             "name": df.string("meta", "name"),
-            "operating_point": {
-                "model": df.string("operating_point", "model"),
-                "velocity": df.number("operating_point", "velocity", positive=True),
-                "altitude": df.number("operating_point", "altitude", positive=True),
-                "gamma": df.number("operating_point", "gamma"),
-            },
+            "operating_point": df.operating_point(),
             "trim_offsets": [tuple(float(v) for v in o) for o in offsets],
             "uncertainty_percent": percent,
             "uncertain_coefficients": list(names),

@@ -61,12 +61,7 @@ def load_lqr_design(source: str | Path = "lqr") -> Mapping:
             "max_deviations": df.numbers("max_deviations", law.GAIN_STATE_NAMES, positive=True),
             "max_inputs": df.numbers("max_inputs", physics.INPUT_NAMES, positive=True),
             "tracking_time": df.number("anti_windup", "tracking_time", positive=True),
-            "operating_point": {
-                "model": df.string("operating_point", "model"),
-                "velocity": df.number("operating_point", "velocity", positive=True),
-                "altitude": df.number("operating_point", "altitude", positive=True),
-                "gamma": df.number("operating_point", "gamma"),
-            },
+            "operating_point": df.operating_point(),
             "file": df.provenance(),
         }
     )

@@ -180,12 +180,7 @@ def load_slc_design(source: str | Path = "slc") -> Mapping:
     return frozen(
         {
             "name": df.string("meta", "name"),
-            "operating_point": {
-                "model": df.string("operating_point", "model"),
-                "velocity": df.number("operating_point", "velocity", positive=True),
-                "altitude": df.number("operating_point", "altitude", positive=True),
-                "gamma": df.number("operating_point", "gamma"),
-            },
+            "operating_point": df.operating_point(),
             "gains": df.numbers("gains", GAIN_NAMES, positive=True),
             "filters": df.numbers("command_filters", FILTER_NAMES, positive=True),
             "limits": df.numbers("limits", ("gamma_max", "alpha_deviation"), positive=True),

@@ -30,6 +30,7 @@ from collections.abc import Callable, Mapping
 from types import MappingProxyType
 
 from fahvctl.errors import InputError
+from fahvctl.provenance import jsonable
 
 __all__ = ["ENTRY_POINT_GROUP", "BUILTIN", "DesignEntry", "names", "entries", "resolve", "create"]
 
@@ -262,7 +263,7 @@ def create(name: str, trim_point, *, design=None, **options):
         "target": entry.target,
         "source": entry.source,
         "design": None if design is None else str(design),
-        "options": {k: _jsonable(v) for k, v in options.items()},
+        "options": jsonable(dict(options)),
     }
     return dataclasses.replace(ctrl, provenance=provenance)
 
@@ -282,9 +283,3 @@ def _check_options(factory: Callable, name: str, options: Mapping) -> None:
             f"controller {name!r} takes no option {unknown[0]!r}; "
             f"its options: {', '.join(sorted(accepted - {'design'})) or 'none'}"
         )
-
-
-def _jsonable(value):
-    if isinstance(value, bool | int | float | str) or value is None:
-        return value
-    return repr(value)

@@ -27,6 +27,7 @@ from __future__ import annotations
 import datetime as _dt
 import importlib.metadata
 import json
+import math
 import platform
 import subprocess
 import sys
@@ -35,7 +36,14 @@ from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["BUILD_INFO_FILE", "PACKAGES", "provenance", "source_commit", "versions"]
+__all__ = [
+    "BUILD_INFO_FILE",
+    "PACKAGES",
+    "jsonable",
+    "provenance",
+    "source_commit",
+    "versions",
+]
 
 PACKAGES = ("fahvctl", "numpy", "scipy", "numba", "control", "cvxpy", "matplotlib")
 """Distributions whose versions shape a result (python is recorded beside them)."""
@@ -139,15 +147,27 @@ def versions() -> dict:
     return dict(sorted(out.items()))
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``value`` made JSON-ready, recursively: mappings become dicts with string keys, lists
+    and tuples lists, numpy arrays and scalars plain Python values, NaN ``None`` and infinities
+    ``"inf"``/``"-inf"`` (strict JSON has neither), anything else its ``str``. Standard
+    library only, so ``setup.py`` can load this module without numpy.
+
+    Examples
+    --------
+    >>> jsonable({"a": (1.0, float("inf")), 2: float("nan")})
+    {'a': [1.0, 'inf'], '2': None}
+    """
     if isinstance(value, Mapping):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
+    if hasattr(value, "tolist") and not isinstance(value, str):  # numpy array or scalar
+        return jsonable(value.tolist())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     if value is None or isinstance(value, bool | int | float | str):
         return value
-    if hasattr(value, "item"):  # numpy scalar
-        return value.item()
     return str(value)
 
 
@@ -177,5 +197,5 @@ def provenance(overrides: Mapping | None = None) -> dict:
         "platform": platform.platform(),
         "timestamp_utc": now,
         "argv": list(sys.argv),
-        "overrides": _jsonable(dict(overrides or {})),
+        "overrides": jsonable(dict(overrides or {})),
     }

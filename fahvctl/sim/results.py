@@ -20,6 +20,7 @@ import numpy as np
 
 from fahvctl.errors import InputError
 from fahvctl.model import physics
+from fahvctl.provenance import jsonable
 from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
 from fahvctl.sim.signals import COMMAND_NAMES as CONTROL_OUTPUT_NAMES
 from fahvctl.sim.signals import REFERENCE_NAMES, STATUS_MESSAGES
@@ -65,21 +66,6 @@ def _frozen(values, ncols: int | None = None) -> np.ndarray:
         arr = arr.reshape(-1, ncols)
     arr.setflags(write=False)
     return arr
-
-
-def _jsonable(obj):
-    """Recursively turn mappings, tuples and numpy scalars into JSON-ready values."""
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, float) and not np.isfinite(obj):
-        return None if np.isnan(obj) else ("inf" if obj > 0 else "-inf")
-    return obj
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -242,7 +228,7 @@ class SimulationResult:
             success=self.success,
             status=self.status,
             message=self.message,
-            provenance=_jsonable(self.provenance),
+            provenance=jsonable(self.provenance),
         )
         return df
 
@@ -258,7 +244,7 @@ class SimulationResult:
             saturated_time=dict(self.saturated_time),
             rate_limited_time=dict(self.rate_limited_time),
             extremes=dict(self.extremes),
-            provenance=_jsonable(self.provenance),
+            provenance=jsonable(self.provenance),
         )
         return meta
 

@@ -6,10 +6,12 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from fahvctl.model.parameters import VehicleParameters, builtin_sets, load_parameters
 
 __all__ = [
+    "add_output_arguments",
     "add_controller_argument",
     "add_condition_arguments",
     "add_model_argument",
@@ -19,6 +21,17 @@ __all__ = [
     "positive_int",
     "cli_options",
 ]
+
+
+def add_output_arguments(parser) -> None:
+    """Add a study's ``--out DIR`` and ``--overwrite``."""
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace an output folder that already holds files (replaced whole, at the end; "
+        "default: refuse)",
+    )
 
 
 def add_model_argument(parser, default: str = "flexible") -> None:

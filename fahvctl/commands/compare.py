@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import sys
 
-from fahvctl.commands.common import cli_options, finite_float
+from fahvctl.commands.common import add_output_arguments, cli_options, finite_float
 from fahvctl.errors import InputError
 
 
@@ -43,13 +43,7 @@ def register(sub) -> None:
     from fahvctl.studies.scenarios import COMPARISON_SCENARIOS, builtin_scenarios
 
     p = sub.add_parser("compare", help="comparative study of the controllers over scenarios")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace an output folder that already holds files (replaced whole, at the end; "
-        "default: refuse)",
-    )
+    add_output_arguments(p)
     p.add_argument(
         "--scenarios",
         metavar="LIST",

@@ -7,10 +7,9 @@ import math
 import shlex
 import sys
 import time
-from pathlib import Path
 
 from fahvctl.commands import checks
-from fahvctl.commands.common import cli_options, finite_float
+from fahvctl.commands.common import add_output_arguments, cli_options, finite_float
 from fahvctl.errors import InputError
 
 
@@ -64,13 +63,7 @@ def _common(p, sample_time: bool = True) -> None:
     from fahvctl.designs.smc_design import builtin_designs
     from fahvctl.model.parameters import builtin_sets
 
-    p.add_argument("--out", required=True, type=Path, help="output folder")
-    p.add_argument(
-        "--overwrite",
-        action="store_true",
-        help="replace an output folder that already holds files (replaced whole, at the end; "
-        "default: refuse)",
-    )
+    add_output_arguments(p)
     p.add_argument(
         "--model",
         default="flexible",

@@ -1,0 +1,203 @@
+"""One campaign run, in whichever process runs it: inputs -> vehicle -> closed loop -> record.
+
+:func:`run_batch` is what a worker executes: a list of run ids of one spec (the spec travels
+as its canonical JSON text, :attr:`fahvctl.campaigns.spec.CampaignSpec.spec_json`), each run
+rebuilt from (spec, seed, run id) alone, so any process gives the same record.
+
+A run:
+
+1. its inputs and flight condition (:func:`fahvctl.campaigns.sampling.run_inputs`);
+2. the controller, designed on the scenario's *nominal* parameter set at the nominal trim of
+   the run's flight condition (cached per process: every run of one controller and
+   condition shares it);
+3. the truth vehicle: the scenario's truth model with the coefficient dispersions applied,
+   trimmed at the flight condition; the initial offsets are added to that trim;
+4. the scenario's manoeuvre (moved to the run's condition) and faults (the first fault's
+   fields replaced by the fault dispersions);
+5. :func:`fahvctl.sim.engine.simulate`, then every metric of
+   :func:`fahvctl.sim.metrics.summarize` flattened to ``"V_tracking.max_abs_error"``-style
+   names, plus the engine's extremes (``extreme.<name>``).
+
+Status: ``ok`` (the horizon was flown), ``diverged`` (the engine stopped the run; ``reason``
+is its message and ``t_fail`` the stop time) or ``error`` (the design, a trim or the run
+raised; ``reason`` says which and why). No run is ever dropped.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time as _time
+from functools import lru_cache
+
+import numpy as np
+
+from fahvctl.campaigns.sampling import run_inputs, run_seed
+from fahvctl.campaigns.spec import INITIAL_STATES, CampaignSpec, spec_from_json
+from fahvctl.campaigns.store import RunRecord
+
+__all__ = ["RunOutcome", "flatten_metrics", "run_batch", "run_one"]
+
+
+@dataclasses.dataclass(frozen=True)
+class RunOutcome:
+    """A run's record and, when asked for, its simulation result."""
+
+    record: RunRecord
+    result: object = None
+
+
+def flatten_metrics(metrics: dict, prefix: str = "") -> dict[str, float]:
+    """Nested metrics as ``{"a.b": float}``; booleans as 0/1, strings dropped.
+
+    Examples
+    --------
+    >>> flatten_metrics({"success": True, "V": {"rms": 1.5}, "message": "ok"})
+    {'success': 1.0, 'V.rms': 1.5}
+    """
+    out: dict[str, float] = {}
+    for key, value in metrics.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            out.update(flatten_metrics(value, name + "."))
+        elif isinstance(value, bool):
+            out[name] = float(value)
+        elif isinstance(value, int | float | np.floating | np.integer):
+            out[name] = float(value)
+    return out
+
+
+@lru_cache(maxsize=64)
+def _nominal_trim(spec_json: str, velocity: float, altitude: float):
+    from fahvctl.model.trim import trim
+
+    spec = spec_from_json(spec_json)
+    return trim(velocity, altitude, 0.0, spec.scenario.nominal_parameters())
+
+
+@lru_cache(maxsize=64)
+def _controller(spec_json: str, name: str, velocity: float, altitude: float):
+    from fahvctl.designs.registry import create
+
+    tp = _nominal_trim(spec_json, velocity, altitude)
+    if not tp.success:
+        raise RuntimeError(f"nominal trim failed: {tp.message}")
+    return create(name, tp)
+
+
+def _scenario_for(spec: CampaignSpec, inputs: dict, condition: dict):
+    from fahvctl.sim.actuators import Fault
+
+    base = spec.scenario
+    scen = dataclasses.replace(base, velocity=inputs["V_ft_s"], altitude=inputs["h_ft"])
+    fault_disps = [d for d in spec.dispersions if d.target == "fault"]
+    if not fault_disps:
+        return scen
+    channel, fault = base.faults[0] if base.faults else ("both", None)
+    fields = dataclasses.asdict(fault) if fault is not None else {"kind": "loss_of_effectiveness"}
+    fields = {k: v for k, v in fields.items() if v is not None}
+    for d in fault_disps:
+        if d.field == "channel":
+            channel = condition[f"choice.{d.name}"]
+        elif d.field == "kind":
+            fields["kind"] = condition[f"choice.{d.name}"]
+        else:
+            fields[d.field] = d.apply(float(fields.get(d.field, 0.0) or 0.0), inputs[d.name])
+    # a kind drawn by the campaign may need fields the base fault did not give: neutral ones
+    fields.setdefault("t_fault", 0.0)
+    if fields["kind"] in ("loss_of_effectiveness", "ramp"):
+        fields.setdefault("effectiveness", 1.0)
+    if fields["kind"] == "bias":
+        fields.setdefault("bias", 0.0)
+    if fields["kind"] == "ramp" and not fields.get("duration"):
+        fields["duration"] = 1.0
+    new = Fault(**fields)
+    return dataclasses.replace(scen, faults=((channel, new), *base.faults[1:]))
+
+
+def run_one(spec: CampaignSpec, run_id: int, *, keep_result: bool = False) -> RunOutcome:
+    """Run one run of a campaign (never raises for a failed run: its record says why)."""
+    from fahvctl.model.trim import trim
+    from fahvctl.sim.engine import simulate
+    from fahvctl.sim.metrics import summarize
+
+    started = _time.perf_counter()
+    controller, _, _ = spec.cell(run_id)
+    inputs, condition = run_inputs(spec, run_id)
+    base = {
+        "run_id": int(run_id),
+        "controller": controller,
+        "scenario": spec.scenario.name,
+        "seed": run_seed(spec, run_id),
+        "inputs": inputs,
+        "condition": condition,
+        "spec_hash": spec.spec_hash,
+    }
+
+    def failed(reason: str) -> RunOutcome:
+        return RunOutcome(
+            RunRecord(
+                status="error",
+                reason=reason,
+                wall_s=_time.perf_counter() - started,
+                **base,
+            )
+        )
+
+    velocity, altitude = inputs["V_ft_s"], inputs["h_ft"]
+    try:
+        ctrl = _controller(spec.spec_json, controller, velocity, altitude)
+    except Exception as exc:  # noqa: BLE001 - recorded, the campaign carries on
+        return failed(f"design of {controller!r} failed: {type(exc).__name__}: {exc}")
+    try:
+        scen = _scenario_for(spec, inputs, condition)
+        truth = scen.truth_parameters()
+        coeffs = {
+            d.field: d.apply(truth[d.field], inputs[d.name])
+            for d in spec.dispersions
+            if d.target == "coefficient"
+        }
+        if coeffs:
+            truth = truth.with_values(**coeffs)
+        tp = trim(velocity, altitude, 0.0, truth)
+        if not tp.success:
+            return failed(f"trim of the dispersed vehicle failed: {tp.message}")
+        x0 = np.array(tp.states, dtype=float)
+        for d in spec.dispersions:
+            if d.target == "initial":
+                i = INITIAL_STATES[d.field]
+                x0[i] = d.apply(x0[i], inputs[d.name])
+        result = simulate(
+            truth,
+            ctrl,
+            scen.reference(),
+            x0=x0,
+            t_final=scen.t_final,
+            sample_time=scen.sample_time,
+            record_every=scen.record_every,
+            actuator=scen.actuator(truth),
+        )
+        horizon = scen.t_final
+        t_fault = scen.t_fault if scen.t_fault is not None and scen.t_fault < horizon else None
+        metrics = flatten_metrics(
+            summarize(result, t_fault=t_fault, true_effectiveness=scen.true_effectiveness)
+        )
+        metrics.update({f"extreme.{k}": float(v) for k, v in result.extremes.items()})
+    except Exception as exc:  # noqa: BLE001 - recorded, the campaign carries on
+        return failed(f"run raised {type(exc).__name__}: {exc}")
+    stop = float(result.time[-1]) if result.time.size else math.nan
+    record = RunRecord(
+        status="ok" if result.success else "diverged",
+        reason="" if result.success else result.message,
+        t_fail=math.nan if result.success else stop,
+        metrics=metrics,
+        wall_s=_time.perf_counter() - started,
+        **base,
+    )
+    return RunOutcome(record, result if keep_result else None)
+
+
+def run_batch(spec_json: str, run_ids) -> list[RunRecord]:
+    """Run a batch of runs of the spec whose canonical JSON is ``spec_json`` (a worker's task)."""
+    spec = spec_from_json(spec_json)
+    return [run_one(spec, int(i)).record for i in run_ids]

@@ -29,6 +29,7 @@ COMMAND_MODULES = (
     "study",
     "compare",
     "verify",
+    "campaign",
 )
 """Subcommand modules, in the order ``fahvctl --help`` lists them."""
 

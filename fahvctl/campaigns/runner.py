@@ -1,0 +1,497 @@
+"""Running a campaign: batches of run ids to workers, each finished batch committed at once.
+
+The driver (this module, in the process that runs ``fahvctl campaign run``):
+
+1. opens or creates the store (:mod:`fahvctl.campaigns.store`) and lists the run ids it does
+   not hold yet (all of them for a new campaign; the rest on ``--resume``);
+2. cuts them into batches of consecutive run ids (one controller and condition each, so a
+   worker designs each controller once) sized to about :data:`BATCH_SECONDS` of work;
+3. hands the batches to an executor and commits each batch's records in one transaction as
+   it comes back, so a SIGKILL of the driver or of a worker loses only the batches in
+   flight;
+4. re-runs the worst runs (and the runs asked for) in the driver to keep their time
+   histories (``histories/run_<id>.npz``), checking the re-run's metrics equal the stored
+   ones.
+
+Executors (``backend``):
+
+``"processes"`` (default)
+    A local :class:`concurrent.futures.ProcessPoolExecutor` of ``workers`` processes. A
+    worker that dies (SIGKILL, out of memory) breaks the pool: the driver starts a new pool
+    and hands out again the batches that had not come back.
+``"threads"``
+    Threads of the driver process (the compiled loop releases the GIL; the design, trim and
+    metrics do not, so processes scale better).
+``"serial"``
+    The driver itself, one batch after the other (``workers = 1`` means this).
+``"dask"``
+    ``scheduler = "tcp://HOST:PORT"`` submits the batches to that Dask distributed scheduler;
+    ``scheduler = "local"`` starts a :class:`distributed.LocalCluster` of ``workers``
+    single-threaded worker processes on the loopback interface. Tasks carry ``retries``, so a
+    batch whose worker died runs again elsewhere; a batch that finishes twice is stored
+    once (the store ignores a run id it holds).
+
+Every executor runs the same function, :func:`fahvctl.campaigns.execute.run_batch`, on the
+spec's canonical JSON text and a list of run ids, so where a run ran never changes its record.
+
+When :func:`fahvctl.simulate_batch` (the engine's batch path) is available it can replace the
+per-run loop inside :func:`~fahvctl.campaigns.execute.run_batch` without touching this module:
+the driver only sees batches of run ids in, records out.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import shutil
+import sys
+import time as _time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+
+from fahvctl.campaigns.spec import CampaignSpec, load_spec
+from fahvctl.campaigns.store import HISTORIES, SPEC_NAME, Store, StoreError, spec_hash
+from fahvctl.errors import InputError, ResultFailure
+
+__all__ = [
+    "BACKENDS",
+    "BATCH_SECONDS",
+    "CampaignSummary",
+    "batches_for",
+    "keep_histories",
+    "run_campaign",
+]
+
+BACKENDS = ("processes", "threads", "serial", "dask")
+BATCH_SECONDS = 1.5
+"""Target work per batch [s]: long enough that a task's overhead (pickling, a transaction,
+a Dask round trip of a few ms) stays below 1 % of it."""
+SECONDS_PER_SAMPLE = 1.5e-6
+"""Estimated cost of one control sample of a run [s] (measured: 1.3-1.6 us for the seed
+scenario's controllers on the project machine), for sizing batches."""
+SECONDS_PER_RUN = 5e-3
+"""Estimated fixed cost of one run [s]: trim of the dispersed vehicle, metrics."""
+MAX_ATTEMPTS = 3
+"""Times a batch is handed out again after its worker died, before its runs are recorded as
+``error``."""
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CampaignSummary:
+    """What a call of :func:`run_campaign` did.
+
+    Attributes
+    ----------
+    out : Path
+        The campaign folder.
+    planned : int
+        Run ids the spec defines.
+    stored : int
+        Runs in the store at the end.
+    new : int
+        Runs this call stored.
+    failed : int
+        Stored runs whose status is not ``ok``.
+    wall_s : float
+        Wall time of the call [s].
+    driver_cpu_s : float
+        CPU time of the driver process over the execution (its overhead) [s].
+    histories : tuple of int
+        Run ids whose time histories are kept.
+    """
+
+    out: Path
+    planned: int
+    stored: int
+    new: int
+    failed: int
+    wall_s: float
+    driver_cpu_s: float
+    histories: tuple = ()
+
+    @property
+    def complete(self) -> bool:
+        """Every planned run is stored."""
+        return self.stored == self.planned
+
+
+def batches_for(spec: CampaignSpec, run_ids: Iterable[int], workers: int, size=None):
+    """Consecutive run ids cut into batches of about :data:`BATCH_SECONDS` of work.
+
+    A batch never spans two (controller, condition) cells, and there are at least two
+    batches per worker when there are enough runs (so the workers finish together).
+    """
+    ids = sorted(int(i) for i in run_ids)
+    if not ids:
+        return []
+    if size is None:
+        per_run = spec.samples_per_run() * SECONDS_PER_SAMPLE + SECONDS_PER_RUN
+        size = max(1, math.ceil(BATCH_SECONDS / per_run))
+        size = max(1, min(size, math.ceil(len(ids) / (2 * max(1, workers)))))
+    out, current = [], [ids[0]]
+    for i in ids[1:]:
+        same_cell = i // spec.runs == current[0] // spec.runs
+        if len(current) < size and same_cell and i == current[-1] + 1:
+            current.append(i)
+        else:
+            out.append(current)
+            current = [i]
+    out.append(current)
+    return out
+
+
+def _open_store(spec: CampaignSpec, out: Path, resume: bool) -> Store:
+    from fahvctl import __version__
+    from fahvctl.provenance import provenance
+
+    db = out / "campaign.sqlite"
+    if db.exists():
+        if not resume:
+            raise InputError(
+                f"{out}: holds a campaign already; add --resume to complete it, or choose a"
+                " new --out folder"
+            )
+        store = Store.open(out)
+        stored = store.meta()["spec_hash"]
+        if stored != spec.spec_hash:
+            store.close()
+            raise StoreError(
+                f"{db}: was made by another campaign spec ({stored[:12]}, this one is"
+                f" {spec.spec_hash[:12]}); stores are never mixed: choose a new --out folder"
+            )
+        return store
+    if out.exists() and any(out.iterdir()):
+        raise InputError(f"{out}: exists and is not a campaign folder; choose a new --out")
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {
+        "spec_json": spec.spec_json,
+        "spec_hash": spec_hash(spec.spec_json),
+        "fahvctl_version": __version__,
+        "provenance_json": json.dumps(provenance(overrides={"spec": spec.origin})),
+        "runs_planned": str(spec.n_runs),
+    }
+    if spec.origin and not spec.origin.startswith(("builtin:", "<")) and Path(spec.origin).is_file():
+        shutil.copyfile(spec.origin, out / SPEC_NAME)
+    elif spec.origin.startswith("builtin:"):
+        from importlib import resources
+
+        name = spec.origin.split(":", 1)[1]
+        data = (resources.files("fahvctl.campaigns") / "data" / f"{name}.toml").read_bytes()
+        (out / SPEC_NAME).write_bytes(data)
+    return Store.create(out, meta)
+
+
+# --- executors ------------------------------------------------------------------------------
+def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list]]:
+    """``(batch, records)`` as each batch finishes, on a local executor."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    from fahvctl.campaigns.execute import run_batch
+
+    if backend == "serial" or workers <= 1:
+        for batch in batches:
+            yield batch, run_batch(spec.spec_json, batch)
+        return
+    todo = {tuple(b): 0 for b in batches}
+    while todo:
+        if backend == "threads":
+            pool = ThreadPoolExecutor(max_workers=workers)
+        else:
+            pool = ProcessPoolExecutor(max_workers=workers)
+        broken = False
+        try:
+            futures = {pool.submit(run_batch, spec.spec_json, list(b)): b for b in todo}
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for fut in done:
+                    batch = futures[fut]
+                    try:
+                        records = fut.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    del todo[batch]
+                    yield list(batch), records
+                if broken:
+                    break
+        finally:
+            pool.shutdown(wait=not broken, cancel_futures=True)
+        if broken:
+            for batch in list(todo):
+                todo[batch] += 1
+                if todo[batch] >= MAX_ATTEMPTS:
+                    del todo[batch]
+                    yield list(batch), _died(spec, batch)
+
+
+def _died(spec, batch) -> list:
+    """Records of runs whose worker died ``MAX_ATTEMPTS`` times (recorded, never dropped)."""
+    from fahvctl.campaigns.sampling import run_inputs, run_seed
+    from fahvctl.campaigns.store import RunRecord
+
+    records = []
+    for i in batch:
+        inputs, condition = run_inputs(spec, i)
+        records.append(
+            RunRecord(
+                run_id=i,
+                controller=condition["controller"],
+                scenario=spec.scenario.name,
+                seed=run_seed(spec, i),
+                status="error",
+                reason=f"the worker running this run died {MAX_ATTEMPTS} times",
+                inputs=inputs,
+                condition=condition,
+                spec_hash=spec.spec_hash,
+            )
+        )
+    return records
+
+
+def _dask_client(scheduler: str, workers: int):
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise InputError(
+            "--scheduler needs Dask: pip install 'fahvctl[dask]' (dask[distributed])"
+        ) from None
+    if scheduler == "local":
+        cluster = LocalCluster(
+            n_workers=max(1, workers),
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            silence_logs=40,
+        )
+        return Client(cluster), cluster
+    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
+        raise InputError(
+            f"--scheduler: {scheduler!r} is not a scheduler address"
+            " (tcp://HOST:PORT, or 'local' for a LocalCluster)"
+        )
+    try:
+        return Client(scheduler, timeout=30), None
+    except OSError as exc:
+        raise InputError(f"--scheduler: cannot reach {scheduler} ({exc})") from None
+
+
+def _dask_results(spec, batches, client) -> Iterator[tuple[list, list]]:
+    from distributed import as_completed
+
+    from fahvctl.campaigns.execute import run_batch
+
+    futures = {}
+    for batch in batches:
+        fut = client.submit(
+            run_batch,
+            spec.spec_json,
+            batch,
+            key=f"fahvctl-campaign-{spec.spec_hash[:12]}-{batch[0]}-{batch[-1]}",
+            retries=MAX_ATTEMPTS,
+            pure=False,
+        )
+        futures[fut.key] = (fut, batch)
+    for fut in as_completed([f for f, _ in futures.values()]):
+        batch = futures[fut.key][1]
+        try:
+            records = fut.result()
+        except Exception as exc:  # noqa: BLE001 - a task that failed every retry
+            if "KilledWorker" in type(exc).__name__:
+                records = _died(spec, batch)
+            else:
+                raise
+        yield batch, records
+
+
+# --- the campaign -----------------------------------------------------------------------------
+def run_campaign(
+    spec: CampaignSpec | str | Path,
+    out: str | Path,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    backend: str | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    batch_size: int | None = None,
+    histories: bool = True,
+    limit: int | None = None,
+) -> CampaignSummary:
+    """Run (or complete, with ``resume``) a campaign into the folder ``out``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec or str or Path
+        A parsed spec, or a campaign file (path or built-in example name).
+    out : str or Path
+        The campaign folder (created; it must not hold another campaign).
+    workers : int, optional
+        Worker processes (default: the number of CPUs).
+    scheduler : str, optional
+        ``"tcp://HOST:PORT"`` (a Dask scheduler) or ``"local"`` (a Dask LocalCluster).
+    backend : str, optional
+        One of :data:`BACKENDS` (default ``"dask"`` with a scheduler, else ``"processes"``).
+    resume : bool, optional
+        Complete a campaign already in ``out`` (the same spec), running only the run ids it
+        does not hold.
+    progress : bool, optional
+        A progress bar on stderr: runs done, failures so far, ETA.
+    batch_size : int, optional
+        Runs per batch (default: about :data:`BATCH_SECONDS` of work).
+    histories : bool, optional
+        Keep the time histories of the spec's ``[keep]`` runs at the end.
+    limit : int, optional
+        Run at most this many new runs (tests; the campaign stays incomplete).
+
+    Returns
+    -------
+    CampaignSummary
+
+    Raises
+    ------
+    fahvctl.errors.InputError
+        A bad spec, folder, scheduler or a store of another spec.
+    """
+    started = _time.perf_counter()
+    if not isinstance(spec, CampaignSpec):
+        spec = load_spec(spec)
+    workers = int(workers or os.cpu_count() or 1)
+    if workers < 1:
+        raise InputError(f"--workers must be positive, got {workers}")
+    if backend is None:
+        backend = "dask" if scheduler else ("serial" if workers == 1 else "processes")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
+    if backend == "dask" and not scheduler:
+        scheduler = "local"
+    out = Path(out)
+    store = _open_store(spec, out, resume)
+    cpu0 = _time.process_time()
+    client = cluster = None
+    new = 0
+    try:
+        done = store.done_ids()
+        pending = [i for i in range(spec.n_runs) if i not in done]
+        if limit is not None:
+            pending = pending[: max(0, int(limit))]
+        batches = batches_for(spec, pending, workers, batch_size)
+        failed = sum(1 for r in store.records() if r.status != "ok") if done else 0
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(
+                total=spec.n_runs,
+                initial=len(done),
+                desc=f"campaign {spec.name}",
+                unit="run",
+                file=sys.stderr,
+                smoothing=0.1,
+            )
+            bar.set_postfix(failed=failed)
+        try:
+            if backend == "dask":
+                client, cluster = _dask_client(scheduler, workers)
+                results = _dask_results(spec, batches, client)
+            else:
+                results = _local_results(spec, batches, workers, backend)
+            for _batch, records in results:
+                added = store.commit(records)
+                new += added
+                failed += sum(1 for r in records if r.status != "ok")
+                if bar is not None:
+                    bar.update(added)
+                    bar.set_postfix(failed=failed)
+        finally:
+            if bar is not None:
+                bar.close()
+        driver_cpu = _time.process_time() - cpu0
+        stored = len(store.done_ids())
+        kept: tuple = ()
+        if histories and stored == spec.n_runs:
+            kept = keep_histories(spec, store)
+        if stored == spec.n_runs:
+            store.set_meta("completed_utc", _utc())
+        failed_total = sum(1 for r in store.records() if r.status != "ok")
+    finally:
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
+        store.close()
+    return CampaignSummary(
+        out=out,
+        planned=spec.n_runs,
+        stored=stored,
+        new=new,
+        failed=failed_total,
+        wall_s=_time.perf_counter() - started,
+        driver_cpu_s=driver_cpu,
+        histories=kept,
+    )
+
+
+def _utc() -> str:
+    import datetime as _dt
+
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds").replace("+00:00", "Z")
+
+
+def worst_runs(spec: CampaignSpec, records) -> list[int]:
+    """The ``[keep] worst`` run ids of each controller by ``[keep] metric`` (largest |value|
+    is worst; a run that did not complete is worse than any that did), then ``[keep] runs``."""
+    chosen: list[int] = []
+    if spec.keep_worst:
+        for ctrl in spec.controllers:
+            mine = [r for r in records if r.controller == ctrl]
+
+            def badness(r):
+                value = r.metrics.get(spec.keep_metric, math.nan)
+                ok = r.status == "ok"
+                return (0 if ok else 1, -(r.t_fail if not ok and math.isfinite(r.t_fail) else 0),
+                        abs(value) if math.isfinite(value) else math.inf)  # fmt: skip
+
+            mine.sort(key=badness, reverse=True)
+            chosen += [r.run_id for r in mine[: spec.keep_worst]]
+    for i in spec.keep_runs:
+        if i not in chosen:
+            chosen.append(i)
+    return chosen
+
+
+def keep_histories(spec: CampaignSpec, store: Store, run_ids=None) -> tuple[int, ...]:
+    """Re-run runs in this process and save their time histories to ``histories/``.
+
+    Raises
+    ------
+    fahvctl.errors.ResultFailure
+        A re-run's record differs from the stored one (the run is not reproducible).
+    """
+    from fahvctl.campaigns.execute import run_one
+
+    records = store.records()
+    ids = worst_runs(spec, records) if run_ids is None else list(run_ids)
+    folder = store.folder / HISTORIES
+    folder.mkdir(exist_ok=True)
+    kept = []
+    for i in ids:
+        target = folder / f"run_{i}.npz"
+        if target.exists():
+            kept.append(i)
+            continue
+        outcome = run_one(spec, i, keep_result=True)
+        stored = store.record(i)
+        if outcome.record.result_key() != stored.result_key():
+            raise ResultFailure(
+                f"run {i}: the re-run's metrics differ from the stored ones; the campaign is"
+                " not reproducible on this machine"
+            )
+        if outcome.result is not None:
+            outcome.result.save(target)
+            kept.append(i)
+    return tuple(kept)

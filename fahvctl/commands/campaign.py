@@ -1,0 +1,164 @@
+"""``fahvctl campaign``: Monte-Carlo and envelope campaigns (run, show, report).
+
+- ``fahvctl campaign run SPEC --out DIR [--workers N] [--scheduler ADDRESS] [--resume]``
+  runs a campaign file into ``DIR`` (``campaign.sqlite``, ``spec.toml``, ``histories/``);
+  exit 0 when every run is stored (diverged runs included: they are results), 2 for bad
+  input (spec, folder, scheduler, a store of another spec or a damaged one).
+- ``fahvctl campaign show DIR RUN_ID [--out FOLDER]`` re-runs one run from its stored inputs,
+  writes its time history (``run_<id>.npz``) and figure (``run_<id>.png``) and checks that
+  its metrics equal the stored ones (exit 1 when they do not).
+- ``fahvctl campaign report DIR`` is the campaign report's (``fahvctl.commands.
+  campaign_report``, when installed: it registers its own ``report`` parser here).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+
+from fahvctl.errors import InputError, ResultFailure
+
+REPORT_MODULE = "fahvctl.commands.campaign_report"
+"""The module that provides ``fahvctl campaign report`` (``register(subparsers)``)."""
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _run_id(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a run id (integer), got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a run id is >= 0, got {value}")
+    return value
+
+
+def register(sub) -> None:
+    """Add the ``campaign`` subcommand and its ``run``, ``show`` and ``report`` actions."""
+    p = sub.add_parser("campaign", help="Monte-Carlo and envelope campaigns (run, show, report)")
+    actions = p.add_subparsers(dest="action", required=True, metavar="ACTION")
+
+    r = actions.add_parser("run", help="run (or --resume) a campaign file into a folder")
+    r.add_argument("spec", metavar="SPEC", help="campaign file (.toml) or built-in example name")
+    r.add_argument("--out", required=True, metavar="DIR", help="campaign folder")
+    r.add_argument(
+        "--workers", type=_positive_int, default=None, metavar="N",
+        help="worker processes (default: the number of CPUs; 1 runs in this process)",
+    )  # fmt: skip
+    r.add_argument(
+        "--scheduler", default=None, metavar="ADDRESS",
+        help="tcp://HOST:PORT of a Dask scheduler, or 'local' to start a Dask LocalCluster"
+        " of --workers single-threaded workers (needs fahvctl[dask])",
+    )  # fmt: skip
+    r.add_argument(
+        "--backend", choices=("processes", "threads", "serial"), default=None,
+        help="local executor when no --scheduler is given (default: processes)",
+    )  # fmt: skip
+    r.add_argument("--resume", action="store_true", help="complete the campaign in DIR")
+    r.add_argument("--batch-size", type=_positive_int, default=None, metavar="N",
+                   help="runs per task (default: about 1.5 s of work)")  # fmt: skip
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=run)
+
+    s = actions.add_parser("show", help="reproduce one run: time history, figure, check")
+    s.add_argument("dir", metavar="DIR", help="campaign folder")
+    s.add_argument("run_id", type=_run_id, metavar="RUN_ID", help="run id")
+    s.add_argument(
+        "--out", default=None, metavar="FOLDER",
+        help="where to write run_<id>.npz and run_<id>.png (default: DIR/show)",
+    )  # fmt: skip
+    s.set_defaults(func=show)
+
+    try:
+        module = importlib.import_module(REPORT_MODULE)
+    except ModuleNotFoundError as exc:
+        if exc.name != REPORT_MODULE:
+            raise
+        rep = actions.add_parser("report", help="campaign report (not installed)")
+        rep.add_argument("dir", metavar="DIR", help="campaign folder")
+        rep.set_defaults(func=_no_report)
+    else:
+        module.register(actions)
+
+
+def _no_report(args) -> int:
+    raise InputError(f"the campaign report is not part of this build ({REPORT_MODULE})")
+
+
+def run(args) -> int:
+    """Run or resume a campaign."""
+    from fahvctl.campaigns.runner import run_campaign
+
+    summary = run_campaign(
+        args.spec,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        backend=args.backend,
+        resume=args.resume,
+        progress=not args.no_progress,
+        batch_size=args.batch_size,
+    )
+    print(
+        f"{summary.out}: {summary.stored}/{summary.planned} runs stored ({summary.new} new,"
+        f" {summary.failed} not ok) in {summary.wall_s:.1f} s;"
+        f" histories kept: {len(summary.histories)}"
+    )
+    return 0 if summary.complete else 1
+
+
+def show(args) -> int:
+    """Reproduce one stored run and check it."""
+    from fahvctl.campaigns.execute import run_one
+    from fahvctl.campaigns.spec import spec_from_json
+    from fahvctl.campaigns.store import Store
+
+    with Store.open(args.dir, readonly=True) as store:
+        spec = spec_from_json(store.meta()["spec_json"])
+        if not args.run_id < spec.n_runs:
+            raise InputError(f"RUN_ID: {args.run_id} is outside 0..{spec.n_runs - 1}")
+        stored = store.record(args.run_id)
+    outcome = run_one(spec, args.run_id, keep_result=True)
+    out = Path(args.out) if args.out else Path(args.dir) / "show"
+    out.mkdir(parents=True, exist_ok=True)
+    written = []
+    if outcome.result is not None:
+        from fahvctl.campaigns.figures import figure_run
+
+        written.append(outcome.result.save(out / f"run_{args.run_id}.npz"))
+        shown = {k: round(v, 4) for k, v in stored.inputs.items()}
+        fig = figure_run(
+            outcome.result, f"run {args.run_id}: {stored.controller}, {stored.status}; {shown}"
+        )
+        path = out / f"run_{args.run_id}.png"
+        fig.savefig(path, dpi=100)
+        written.append(path)
+    print(f"run {args.run_id}: {stored.controller}, {stored.status} {stored.reason}".rstrip())
+    for path in written:
+        print(f"wrote {path}")
+    if outcome.record.result_key() != stored.result_key():
+        diff = sorted(
+            k
+            for k in set(stored.metrics) | set(outcome.record.metrics)
+            if repr(stored.metrics.get(k)) != repr(outcome.record.metrics.get(k))
+        )
+        raise ResultFailure(
+            f"run {args.run_id}: the reproduced run differs from the stored one"
+            f" (status {outcome.record.status} vs {stored.status}; metrics {diff[:5]})"
+        )
+    print(f"run {args.run_id}: reproduced metrics equal the stored ones", file=sys.stderr)
+    return 0

@@ -172,7 +172,8 @@ def _open_store(spec: CampaignSpec, out: Path, resume: bool) -> Store:
         "provenance_json": json.dumps(provenance(overrides={"spec": spec.origin})),
         "runs_planned": str(spec.n_runs),
     }
-    if spec.origin and not spec.origin.startswith(("builtin:", "<")) and Path(spec.origin).is_file():
+    from_file = not spec.origin.startswith(("builtin:", "<"))
+    if spec.origin and from_file and Path(spec.origin).is_file():
         shutil.copyfile(spec.origin, out / SPEC_NAME)
     elif spec.origin.startswith("builtin:"):
         from importlib import resources

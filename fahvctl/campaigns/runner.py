@@ -187,7 +187,7 @@ def _open_store(spec: CampaignSpec, out: Path, resume: bool) -> Store:
 # --- executors ------------------------------------------------------------------------------
 def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list]]:
     """``(batch, records)`` as each batch finishes, on a local executor."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     from fahvctl.campaigns.execute import run_batch
@@ -198,15 +198,12 @@ def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list
         return
     todo = {tuple(b): 0 for b in batches}
     while todo:
-        if backend == "threads":
-            pool = ThreadPoolExecutor(max_workers=workers)
-        else:
-            pool = ProcessPoolExecutor(max_workers=workers)
-        broken = False
+        pool = ThreadPoolExecutor(workers) if backend == "threads" else _process_pool(workers)
+        broken = clean = False
         try:
             futures = {pool.submit(run_batch, spec.spec_json, list(b)): b for b in todo}
             pending = set(futures)
-            while pending:
+            while pending and not broken:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     batch = futures[fut]
@@ -217,16 +214,35 @@ def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list
                         continue
                     del todo[batch]
                     yield list(batch), records
-                if broken:
-                    break
+            clean = not broken
         finally:
-            pool.shutdown(wait=not broken, cancel_futures=True)
+            # a broken pool, an error or an interrupt: do not wait for the batches in flight
+            pool.shutdown(wait=clean, cancel_futures=True)
         if broken:
             for batch in list(todo):
                 todo[batch] += 1
                 if todo[batch] >= MAX_ATTEMPTS:
                     del todo[batch]
                     yield list(batch), _died(spec, batch)
+
+
+def _process_pool(workers: int):
+    """A process pool whose workers fork from a clean server process (``forkserver``: no
+    thread of the driver is copied into them, so rebuilding a pool after a worker died
+    cannot deadlock; ``spawn`` where there is no fork). The server imports the run
+    machinery once, so a worker starts in milliseconds."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    methods = multiprocessing.get_all_start_methods()
+    if "forkserver" in methods:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(
+            ["fahvctl.campaigns.execute", "fahvctl.sim.engine", "fahvctl.designs.registry"]
+        )
+    else:  # pragma: no cover - Windows, macOS without fork
+        ctx = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
 
 def _died(spec, batch) -> list:

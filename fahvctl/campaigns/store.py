@@ -18,13 +18,20 @@ Tables (schema version 1, agreed with the campaign report)::
 
     meta(key TEXT PRIMARY KEY, value TEXT)
         spec_json, spec_hash, fahvctl_version, provenance_json, created_utc, schema_version
-        and, added by this module: runs_planned (the number of run ids the spec defines).
+        and, added to the agreed schema: runs_planned (the number of run ids the spec
+        defines) and completed_utc (set when every planned run is stored).
     runs(run_id INTEGER PRIMARY KEY, spec_hash TEXT, controller TEXT, scenario TEXT,
          condition_json TEXT, seed INTEGER, inputs_json TEXT, status TEXT, reason TEXT,
          t_fail REAL, metrics_json TEXT, wall_s REAL, finished_utc TEXT)
 
 ``status`` is ``ok``, ``diverged`` or ``error``. ``inputs_json`` maps each dispersed input's
-name to its sampled value, plus the flight condition ``V_ft_s`` and ``h_ft``.
+name to its sampled value, plus the flight condition ``V_ft_s`` and ``h_ft``. The sampled
+value is the distribution's draw ``x`` as the spec states it: the fractional change for a
+``relative`` coefficient dispersion, the offset for ``absolute``, the value for ``value``,
+and the index into ``values`` for a ``choice`` (whose chosen value is in ``condition_json``
+as ``choice.<name>``). ``condition_json`` holds ``controller``, ``condition_index``,
+``sample`` (the dispersion sample, shared by every controller and condition), ``V_ft_s`` and
+``h_ft``.
 ``metrics_json`` maps each metric name to a float; NaN is stored as ``null`` and infinities
 as ``"inf"``/``"-inf"`` (strict JSON has neither), read back as floats.
 

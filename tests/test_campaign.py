@@ -22,7 +22,7 @@ from fahvctl.campaigns import sampling
 from fahvctl.campaigns.execute import run_batch as real_run_batch
 from fahvctl.campaigns.execute import run_one
 from fahvctl.campaigns.runner import batches_for, run_campaign
-from fahvctl.campaigns.spec import SpecError, load_spec, parse_spec_text
+from fahvctl.campaigns.spec import SpecError, parse_spec_text
 from fahvctl.campaigns.store import DB_NAME, Store, StoreError, load_table
 
 HEADER = """
@@ -87,7 +87,7 @@ def _keys(folder):
             "reaches 1.2",
         ),
         (
-            '[conditions]\ngrid = { V_ft_s = [7700.0, 9950.0] }\n',
+            "[conditions]\ngrid = { V_ft_s = [7700.0, 9950.0] }\n",
             "conditions.grid",
             "outside the fits' trusted range",
         ),
@@ -115,8 +115,10 @@ def test_unknown_controller_is_refused():
 
 def test_truncnorm_on_a_bounded_coefficient_is_accepted():
     spec = parse_spec_text(
-        _text('[[dispersion]]\nname = "mass"\ndistribution = "truncnorm"\n'
-              "mean = 0.0\nstd = 0.05\nlow = -0.2\nhigh = 0.2\n")  # fmt: skip
+        _text(
+            '[[dispersion]]\nname = "mass"\ndistribution = "truncnorm"\n'
+            "mean = 0.0\nstd = 0.05\nlow = -0.2\nhigh = 0.2\n"
+        )  # fmt: skip
     )
     assert spec.dispersions[0].support() == (-0.2, 0.2)
 
@@ -175,8 +177,11 @@ def test_same_spec_and_seed_reproduce_run_for_run(tmp_path):
 def test_diverging_run_is_recorded_with_its_reason(tmp_path):
     # a pitch-rate kick of 0.3-0.5 rad/s drives alpha out of its +-5 deg band within 0.3 s
     spec = parse_spec_text(
-        _text('[[dispersion]]\nname = "initial.Q_rad_s"\ndistribution = "uniform"\n'
-              "low = 0.3\nhigh = 0.5\n", runs=2)  # fmt: skip
+        _text(
+            '[[dispersion]]\nname = "initial.Q_rad_s"\ndistribution = "uniform"\n'
+            "low = 0.3\nhigh = 0.5\n",
+            runs=2,
+        )  # fmt: skip
     )
     summary = run_campaign(spec, tmp_path, backend="serial", progress=False, histories=False)
     assert summary.stored == 2 and summary.failed == 2
@@ -269,6 +274,19 @@ def test_corrupt_store_is_refused_by_the_command(tmp_path, capsys):
     assert "truncated or corrupt" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--scheduler", "10.0.0.1:8786"], "is not a scheduler address"),
+        (["--workers", "0"], "expected a positive integer"),
+    ],
+)
+def test_bad_run_arguments_exit_2(tmp_path, capsys, argv, message):
+    code = cli.main(["campaign", "run", "smoke", "--out", str(tmp_path / "c"), *argv])
+    assert code == 2
+    assert message in capsys.readouterr().err
+
+
 def test_history_is_kept_for_the_worst_run(tmp_path):
     spec = parse_spec_text(_text(DRAG + '\n[keep]\nworst = 1\nmetric = "V_tracking.ISE"\n'))
     summary = run_campaign(spec, tmp_path, backend="serial", progress=False)
@@ -315,8 +333,10 @@ def test_dask_worker_killed_mid_campaign_loses_nothing(tmp_path):
     watcher = threading.Thread(target=kill_one_worker, daemon=True)
     watcher.start()
     try:
-        summary = run_campaign(spec, tmp_path / "dask", scheduler=cluster.scheduler_address,
-                               workers=2, batch_size=1, progress=False, histories=False)  # fmt: skip
+        summary = run_campaign(
+            spec, tmp_path / "dask", scheduler=cluster.scheduler_address, workers=2,
+            batch_size=1, progress=False, histories=False,
+        )  # fmt: skip
     finally:
         killed.append(None)
         client.close()

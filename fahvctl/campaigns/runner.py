@@ -120,8 +120,9 @@ class CampaignSummary:
 def batches_for(spec: CampaignSpec, run_ids: Iterable[int], workers: int, size=None):
     """Consecutive run ids cut into batches of about :data:`BATCH_SECONDS` of work.
 
-    A batch never spans two (controller, condition) cells, and there are at least two
-    batches per worker when there are enough runs (so the workers finish together).
+    A batch never spans two (controller, condition) cells, and there are at least four
+    batches per worker when there are enough runs (so the workers finish close together:
+    with two batches each, one batch more for one worker costs a third of the wall time).
     """
     ids = sorted(int(i) for i in run_ids)
     if not ids:
@@ -129,7 +130,7 @@ def batches_for(spec: CampaignSpec, run_ids: Iterable[int], workers: int, size=N
     if size is None:
         per_run = spec.samples_per_run() * SECONDS_PER_SAMPLE + SECONDS_PER_RUN
         size = max(1, math.ceil(BATCH_SECONDS / per_run))
-        size = max(1, min(size, math.ceil(len(ids) / (2 * max(1, workers)))))
+        size = max(1, min(size, math.ceil(len(ids) / (4 * max(1, workers)))))
     out, current = [], [ids[0]]
     for i in ids[1:]:
         same_cell = i // spec.runs == current[0] // spec.runs
@@ -269,6 +270,14 @@ def _died(spec, batch) -> list:
     return records
 
 
+def _check_scheduler(scheduler: str) -> None:
+    if scheduler != "local" and not scheduler.startswith(("tcp://", "tls://", "ucx://")):
+        raise InputError(
+            f"--scheduler: {scheduler!r} is not a scheduler address"
+            " (tcp://HOST:PORT, or 'local' for a LocalCluster)"
+        )
+
+
 def _dask_client(scheduler: str, workers: int):
     try:
         from distributed import Client, LocalCluster
@@ -286,11 +295,6 @@ def _dask_client(scheduler: str, workers: int):
             silence_logs=40,
         )
         return Client(cluster), cluster
-    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-        raise InputError(
-            f"--scheduler: {scheduler!r} is not a scheduler address"
-            " (tcp://HOST:PORT, or 'local' for a LocalCluster)"
-        )
     try:
         return Client(scheduler, timeout=30), None
     except OSError as exc:
@@ -386,6 +390,8 @@ def run_campaign(
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     if backend == "dask" and not scheduler:
         scheduler = "local"
+    if scheduler:
+        _check_scheduler(scheduler)
     out = Path(out)
     store = _open_store(spec, out, resume)
     cpu0 = _time.process_time()

@@ -444,10 +444,10 @@ def _from_json_cached(spec_json: str) -> CampaignSpec:
 
 
 def _resolve_scenario(doc, name: str, base_dir: Path | None) -> str:
-    from fahvctl.studies.scenarios import SCENARIO_DIR, builtin_scenarios
+    from fahvctl.studies.scenarios import builtin_scenarios
 
     if name in builtin_scenarios():
-        return str(SCENARIO_DIR / f"{name}.toml")
+        return name  # by name, so a store stays readable from another installation
     path = Path(name)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path

@@ -24,6 +24,7 @@ average is printed beside them.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import tempfile
@@ -87,6 +88,7 @@ def main() -> None:
     parser.add_argument("--dask-runs", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--no-dask", action="store_true")
+    parser.add_argument("--no-local", action="store_true", help="only the Dask comparison")
     args = parser.parse_args()
 
     from fahvctl.campaigns.execute import run_batch
@@ -97,10 +99,12 @@ def main() -> None:
     print(f"{args.runs} runs of {args.t_final:g} s (seed scenario, afts-smc), {_load()}")
 
     walls, overheads = [], []
-    for _ in range(args.repeats):
+    for _ in range(0 if args.no_local else args.repeats):
         s = _one(spec, root, workers=args.workers)
         walls.append(s.wall_s)
         overheads.append(s.driver_cpu_s / s.new)
+    if args.no_local:
+        walls, overheads = [math.nan], [math.nan]
     wall = statistics.median(walls)
     per_1000 = wall * 1000 / args.runs
     print(
@@ -111,15 +115,18 @@ def main() -> None:
         f"driver overhead: {1e3 * statistics.median(overheads):.2f} ms CPU per run"
         " (target <= 5 ms)"
     )
-    serial = _one(_spec(max(2, args.runs // 20), args.t_final), root, backend="serial")
-    print(
-        f"serial in-process reference: {serial.wall_s / serial.new * 1e3:.1f} ms per run"
-        f" ({serial.new} runs)"
-    )
+    if not args.no_local:
+        serial = _one(_spec(max(2, args.runs // 20), args.t_final), root, backend="serial")
+        print(
+            f"serial in-process reference: {serial.wall_s / serial.new * 1e3:.1f} ms per run"
+            f" ({serial.new} runs)"
+        )
 
     if args.no_dask:
         return
     from distributed import Client, LocalCluster
+
+    from fahvctl.campaigns.store import load_table
 
     dspec = _spec(args.dask_runs, args.t_final)
     times = {}
@@ -130,15 +137,24 @@ def main() -> None:
         )  # fmt: skip
         client = Client(cluster)
         client.run(run_batch, dspec.spec_json, [0])  # warm each worker (imports, numba cache)
-        passes = []
+        passes, busy, per_run = [], [], []
         for _ in range(args.repeats):
             t = time.perf_counter()
-            _one(dspec, root, scheduler=cluster.scheduler_address, workers=n)
+            s = _one(dspec, root, scheduler=cluster.scheduler_address, workers=n)
             passes.append(time.perf_counter() - t)
+            wall_s = load_table(s.out).columns["wall_s"]
+            busy.append(float(wall_s.sum()) / passes[-1] / n)
+            per_run.append(float(statistics.median(wall_s)))
         times[n] = statistics.median(passes)
         client.close()
         cluster.close()
-        print(f"dask {n} worker(s): {times[n]:.1f} s for {args.dask_runs} runs   [{_load()}]")
+        # occupancy: the workers' summed run time over n x the wall time (1 = never idle);
+        # a run's own time grows when the other jobs of the machine take the cores
+        print(
+            f"dask {n} worker(s): {times[n]:.1f} s for {args.dask_runs} runs, occupancy"
+            f" {100 * statistics.median(busy):.0f} %, median run"
+            f" {1e3 * statistics.median(per_run):.0f} ms   [{_load()}]"
+        )
     eff = times[1] / (2 * times[2])
     print(f"dask parallel efficiency 2 vs 1 workers: {100 * eff:.0f} % (target >= 80 %)")
 

@@ -8,6 +8,9 @@ the same compiled update function, once per sample. Two ablations come from the 
 - ``adapt=False`` freezes theta_hat and v_hat at their initial values;
 - ``robust=False`` drops the discontinuous ``(sigma_hat + v_hat) s/||s||`` term.
 
+``theta_projection=True`` is a design option the paper does not have: it keeps theta_hat >= 1
+(:mod:`fahvctl.designs.smc_law`; docs/smc-analysis.md s2).
+
 The law linearizes the *design model* of the parameter set it is given (docs/model.md s4),
 so a truth model that differs (elastic coupling, elevator drag) is exactly the paper's
 Delta F.
@@ -57,6 +60,7 @@ def law_parameters(
     robust: bool = True,
     det_floor: float = DEFAULT_DET_FLOOR,
     chain_offset: str = "none",
+    theta_projection: bool = False,
 ) -> np.ndarray:
     """The law's flat parameter vector (layout in :mod:`fahvctl.designs.smc_law`).
 
@@ -78,6 +82,8 @@ def law_parameters(
         ``"none"`` (the paper's law) or ``"trim"``: subtract the design model's derivative
         chain at the trim point, where the truth's derivatives are zero (a calibration of the
         model mismatch; see :mod:`fahvctl.designs.smc_law`).
+    theta_projection : bool, optional
+        Keep theta_hat >= 1 by projection (not in the paper; default off).
 
     Returns
     -------
@@ -104,6 +110,7 @@ def law_parameters(
     p[law.P_DET_FLOOR] = det_floor
     p[law.P_PHI_TRIM] = trim_point.inputs[0]
     p[law.P_DE_TRIM] = trim_point.inputs[1]
+    p[law.P_PROJECT] = 1.0 if theta_projection else 0.0
     vvec = vehicle.design_model().vector
     if chain_offset == "trim":
         chain, _, _ = io_chain(trim_point.states, vvec)
@@ -124,6 +131,7 @@ def smc_controller(
     det_floor: float = DEFAULT_DET_FLOOR,
     chain_offset: str = "none",
     name: str | None = None,
+    theta_projection: bool = False,
 ) -> Controller:
     """Build the seed's adaptive finite-time SMC.
 
@@ -145,6 +153,8 @@ def smc_controller(
         See :func:`law_parameters`; ``"none"`` is the paper's law.
     name : str, optional
         Controller name; default derived from the flags.
+    theta_projection : bool, optional
+        Keep theta_hat >= 1 by projection (see :func:`law_parameters`).
 
     Returns
     -------
@@ -171,9 +181,11 @@ def smc_controller(
         robust=robust,
         det_floor=det_floor,
         chain_offset=chain_offset,
+        theta_projection=theta_projection,
     )
     if name is None:
         name = "afts-smc" + ("" if adapt else "-frozen") + ("" if robust else "-norobust")
+        name += "-projection" if theta_projection else ""
     eps = float(params[law.P_EPSILON])
     provenance = {
         "design": "adaptive finite-time fault-tolerant SMC (Wang et al. 2013, eqs. 11-18, 40)",
@@ -186,6 +198,7 @@ def smc_controller(
         "robust": robust,
         "det_floor": det_floor,
         "chain_offset": chain_offset,
+        "theta_projection": bool(theta_projection),
         "theta_hat0": design.theta_hat0,
         "v_hat0": design.v_hat0,
     }
@@ -210,6 +223,7 @@ def create(
     robust: bool = True,
     det_floor: float = DEFAULT_DET_FLOOR,
     name: str | None = None,
+    theta_projection: bool = False,
 ) -> Controller:
     """Registry factory (``"afts-smc"``): :func:`smc_controller` at ``trim_point``.
 
@@ -219,7 +233,7 @@ def create(
         Initial trim.
     design : Design or str, optional
         Design file (default ``"wang2013"``).
-    chain_offset, s_regularization, adapt, robust, det_floor, name
+    chain_offset, s_regularization, adapt, robust, det_floor, name, theta_projection
         See :func:`smc_controller`.
 
     Returns
@@ -235,6 +249,7 @@ def create(
         det_floor=det_floor,
         chain_offset=chain_offset,
         name=name,
+        theta_projection=theta_projection,
     )
 
 

@@ -23,6 +23,14 @@ error settles at a nonzero value. The optional offsets at ``P_OFFSET`` subtract 
 value at the initial trim (where the true derivatives are zero): a constant calibration that
 the seed does not use. Zero offsets are the paper's law.
 
+The optional projection (``P_PROJECT = 1``, a design option the paper does not have) keeps
+theta_hat at or above 1, its healthy value: when theta_hat <= 1 and the adaptive law would
+lower it, its rate is set to zero, and the law uses ``max(theta_hat, 1)`` in sigma_hat, so
+``sigma_hat >= 0`` and the robust term can never turn into positive feedback. (Forward Euler
+can carry the state below 1 by at most one step, ``T p0 eps0 theta_hat``; the law never uses
+that value.) Without it, the leakage drives theta_hat below 1 wherever ``||s||`` stays small
+(docs/smc-analysis.md s2).
+
 A near-singular B is not inverted blindly: when ``|det B|`` falls below ``det_floor`` the
 law holds the trim inputs and raises the ``B_singular`` diagnostic, which the engine reports
 as the reason the run stopped.
@@ -121,7 +129,8 @@ P_DET_FLOOR = 23  # |det B| below this holds the trim inputs and flags B_singula
 P_PHI_TRIM, P_DE_TRIM = 24, 25  # inputs held when B is singular
 P_ROBUST = 26  # 1: keep the (sigma_hat + v_hat) s/||s|| term; 0: drop it (ablation)
 P_OFFSET = 27  # 27..31: offsets subtracted from the model chain (V', V'', h', h'', h''')
-N_LAW_PARAMETERS = 32
+P_PROJECT = 32  # 1: project theta_hat onto [1, inf) (docs/smc-analysis.md s2); 0: the paper
+N_LAW_PARAMETERS = 33
 P_VEHICLE = N_LAW_PARAMETERS
 """Index where the vehicle parameter vector starts."""
 
@@ -186,7 +195,10 @@ def smc_evaluate(z, y, r, p, dz, out):
     vhat = z[Z_V_HAT]
     snorm = sqrt(sV * sV + sh * sh)
     psi = sqrt(F1 * F1 + F2 * F2) + sqrt(GV * GV + Gh * Gh) + sqrt(k1 * k1 + k2 * k2) + vhat
-    sigma = (theta - 1.0) * psi
+    theta_used = theta
+    if p[P_PROJECT] != 0.0 and theta < 1.0:
+        theta_used = 1.0
+    sigma = (theta_used - 1.0) * psi
     gain = (sigma + vhat) * p[P_ROBUST] / (snorm + p[P_EPSILON])
     U1 = -F1 - GV - k1 - gain * sV
     U2 = -F2 - Gh - k2 - gain * sh
@@ -202,7 +214,10 @@ def smc_evaluate(z, y, r, p, dz, out):
     dz[Z_V] = GV
     dz[Z_H] = Gh
     adapt = p[P_ADAPT]
-    dz[Z_THETA_HAT] = adapt * p[P_P0] * (-p[P_EPS0] * theta + psi * snorm)
+    dtheta = adapt * p[P_P0] * (-p[P_EPS0] * theta + psi * snorm)
+    if p[P_PROJECT] != 0.0 and theta <= 1.0 and dtheta < 0.0:
+        dtheta = 0.0
+    dz[Z_THETA_HAT] = dtheta
     dz[Z_V_HAT] = adapt * p[P_P1] * (-p[P_EPS1] * vhat + snorm)
     out[OUT_S_V] = sV
     out[OUT_S_H] = sh

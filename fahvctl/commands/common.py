@@ -15,6 +15,7 @@ __all__ = [
     "add_controller_argument",
     "add_condition_arguments",
     "add_model_argument",
+    "add_truth_argument",
     "model_from_args",
     "print_json",
     "finite_float",
@@ -63,6 +64,20 @@ def add_controller_argument(parser, default: str = "lqr") -> None:
         default=None,
         metavar="NAME|PATH",
         help="the controller's design file (default: the design's own)",
+    )
+
+
+def add_truth_argument(parser) -> None:
+    """Add ``--truth NAME``: the plant simulated (:mod:`fahvctl.model.truth`)."""
+    from fahvctl.model.truth import DEFAULT_TRUTH, TRUTHS
+
+    parser.add_argument(
+        "--truth",
+        choices=tuple(TRUTHS),
+        default=DEFAULT_TRUTH,
+        help="plant simulated: "
+        + "; ".join(f"{name}: {meaning}" for name, (_, meaning) in TRUTHS.items())
+        + f" (default: {DEFAULT_TRUTH})",
     )
 
 

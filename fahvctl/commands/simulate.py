@@ -8,6 +8,7 @@ import sys
 from fahvctl.commands.common import (
     add_controller_argument,
     add_model_argument,
+    add_truth_argument,
     finite_float,
     model_from_args,
     positive_int,
@@ -92,6 +93,7 @@ def register(sub) -> None:
     )
     add_controller_argument(p)
     add_model_argument(p)
+    add_truth_argument(p)
     p.add_argument(
         "--save",
         metavar="PATH",
@@ -153,7 +155,9 @@ def run(args) -> int:
         from fahvctl.studies.outputs import save_target
 
         args.save = save_target(args.save)  # checked before any work
-    params = model_from_args(args)
+    from fahvctl.model.truth import truth_parameters
+
+    params = truth_parameters(model_from_args(args), args.truth)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     outside = checks.condition_outside_limits(tp)
     if not tp.success or outside:

@@ -8,7 +8,9 @@ paper's claims.
 
 A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the truth ``model``, the
 initial level trim, the prefiltered V and h steps, the prefilter's ``omega`` and ``zeta``,
-optionally ``prefilter = "second-order"`` or ``"fifth-order"``, and the duration ``t_final``),
+optionally ``prefilter = "second-order"`` or ``"fifth-order"``, optionally ``truth`` (the
+plant simulated, one of :data:`fahvctl.model.truth.TRUTHS`: ``"full"`` by default, or
+``"design-model"`` for matched-model verification), and the duration ``t_final``),
 an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an optional
 ``[uncertainty]`` table of signed percentages applied to the truth model's coefficients (the
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
@@ -28,6 +30,7 @@ from types import MappingProxyType
 from fahvctl import bounds
 from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.model.truth import DEFAULT_TRUTH, truth_names, truth_parameters
 from fahvctl.sim.actuators import (
     FAULT_KINDS,
     FAULT_LOCATIONS,
@@ -96,6 +99,8 @@ class Scenario:
         Signed percent change of each truth-model coefficient.
     faults : tuple of (str, Fault)
         ``(channel, fault)`` pairs.
+    truth : str
+        The plant simulated (:mod:`fahvctl.model.truth`): ``"full"`` or ``"design-model"``.
     origin, sha256 : str
         File read and its digest.
     """
@@ -115,6 +120,7 @@ class Scenario:
     record_every: int = 10
     uncertainty: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     faults: tuple = ()
+    truth: str = DEFAULT_TRUTH
     origin: str = ""
     sha256: str = ""
 
@@ -123,13 +129,14 @@ class Scenario:
         return load_parameters(self.model)
 
     def truth_parameters(self) -> VehicleParameters:
-        """The simulated plant: the nominal set with the uncertainty applied."""
+        """The simulated plant: the nominal set with the uncertainty applied, as the
+        :attr:`truth` model."""
         base = self.nominal_parameters()
-        if not self.uncertainty:
-            return base
-        return base.with_values(
-            **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
-        )
+        if self.uncertainty:
+            base = base.with_values(
+                **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
+            )
+        return truth_parameters(base, self.truth)
 
     def __post_init__(self):
         if self.prefilter not in PREFILTERS:
@@ -138,6 +145,8 @@ class Scenario:
             raise ValueError("t_final and sample_time must be positive")
         if int(self.record_every) != self.record_every or self.record_every < 1:
             raise ValueError("record_every must be a positive integer")
+        if self.truth not in truth_names():
+            raise ValueError(f"truth must be one of {truth_names()}, not {self.truth!r}")
 
     def reference(self) -> Reference:
         """The prefiltered V and h reference (:data:`PREFILTERS`)."""
@@ -305,7 +314,7 @@ def load_scenario(source: str | Path) -> Scenario:
     meta = doc.section("meta", required=False)
     doc.string("meta", "name")
     doc.section("maneuver")
-    doc.check_keys("maneuver", [*_MANEUVER, "prefilter"])
+    doc.check_keys("maneuver", [*_MANEUVER, "prefilter", "truth"])
     values = {}
     ranges = {
         "velocity": bounds.VELOCITY,
@@ -323,6 +332,8 @@ def load_scenario(source: str | Path) -> Scenario:
             values[key] = doc.number("maneuver", key, **ranges[key])
     if doc.has("maneuver.prefilter"):
         values["prefilter"] = doc.choice("maneuver", "prefilter", PREFILTERS)
+    if doc.has("maneuver.truth"):
+        values["truth"] = doc.choice("maneuver", "truth", truth_names())
     if doc.section("simulation", required=False):
         doc.check_keys("simulation", _SIMULATION)
     if doc.has("simulation.sample_time"):

@@ -91,6 +91,7 @@ class StudyCase:
     prefilter = property(lambda self: self.scenario.prefilter, doc="Reference generator.")
     effectiveness = property(lambda self: self.scenario.effectiveness, doc="E per channel.")
     fault_location = property(lambda self: self.scenario.fault_location, doc="Fault location.")
+    truth = property(lambda self: self.scenario.truth, doc="Plant simulated (model.truth).")
 
     @property
     def t_fault(self) -> float:
@@ -132,6 +133,8 @@ def seed_case(
     sample_time: float | None = None,
     prefilter: str | None = None,
     fault_location: str | None = None,
+    truth: str | None = None,
+    options: Mapping | None = None,
 ) -> StudyCase:
     """A run of the seed's SMC in the seed scenario (``seed-fault``), with changes.
 
@@ -150,6 +153,11 @@ def seed_case(
         Overrides of the scenario's horizon and control period [s].
     prefilter, fault_location : str, optional
         Overrides of the scenario's prefilter and fault location.
+    truth : str, optional
+        Override of the scenario's truth (:mod:`fahvctl.model.truth`): ``"design-model"``
+        simulates the controller's own design model.
+    options : Mapping, optional
+        Further controller options (for example ``theta_projection``).
 
     Returns
     -------
@@ -168,15 +176,18 @@ def seed_case(
         ("t_final", t_final),
         ("sample_time", sample_time),
         ("prefilter", prefilter),
+        ("truth", truth),
     ):
         if value is not None:
             changes[key] = value
     scenario = dataclasses.replace(scenario, **changes)
     if fault_location is not None:
         scenario = scenario.with_fault_location(fault_location)
+    extra = dict(options or {})
     options = {"chain_offset": chain_offset, "adapt": adapt}
     if s_regularization is not None:
         options["s_regularization"] = float(s_regularization)
+    options.update(extra)
     return StudyCase(
         label=label, scenario=scenario, controller="afts-smc", design=design, options=options
     )
@@ -428,16 +439,19 @@ def seed_cases(
     prefilter: str = "second-order",
     fault_location: str = "actuator",
     other_model: str | None = "parker2007-rigid",
+    truth: str | None = None,
 ) -> list[StudyCase]:
     """The seed study's cases: the paper's law on the chosen model (first, the headline),
     the calibrated-chain variant, and both again on the other model (the scenarios
-    :data:`~fahvctl.studies.scenarios.SEED_SCENARIOS`)."""
+    :data:`~fahvctl.studies.scenarios.SEED_SCENARIOS`); ``truth`` overrides the scenarios'
+    truth (:mod:`fahvctl.model.truth`)."""
     common = {
         "design": design,
         "t_final": t_final,
         "sample_time": sample_time,
         "prefilter": prefilter,
         "fault_location": fault_location,
+        "truth": truth,
     }
     models = [model] + ([other_model] if other_model and other_model != model else [])
     cases = []

@@ -53,13 +53,13 @@ def test_full_truth_does_not_track_exactly():
 
 
 def test_scenario_truth_key(tmp_path):
-    text = load_scenario("seed-fault").origin
-    src = open(text, encoding="utf-8").read()
+    src = open(load_scenario("seed-fault").origin, encoding="utf-8").read()
+    model = 'model = "flexible"'
     good = tmp_path / "matched.toml"
-    good.write_text(src.replace('model = "flexible"', 'model = "flexible"\ntruth = "design-model"'))
+    good.write_text(src.replace(model, model + '\ntruth = "design-model"'))
     assert load_scenario(good).truth_parameters().variant == "design"
     bad = tmp_path / "bad.toml"
-    bad.write_text(src.replace('model = "flexible"', 'model = "flexible"\ntruth = "matched"'))
+    bad.write_text(src.replace(model, model + '\ntruth = "matched"'))
     with pytest.raises(ScenarioError, match="maneuver.truth"):
         load_scenario(bad)
 

@@ -89,7 +89,5 @@ def truth_parameters(params: VehicleParameters, truth: str = DEFAULT_TRUTH) -> V
     try:
         make, _ = TRUTHS[truth]
     except (KeyError, TypeError):
-        raise ValueError(
-            f"unknown truth {truth!r} (known: {', '.join(truth_names())})"
-        ) from None
+        raise ValueError(f"unknown truth {truth!r} (known: {', '.join(truth_names())})") from None
     return make(params)

@@ -15,6 +15,7 @@ from fahvctl.analysis.checks import CheckResult, check_greater, check_open_inter
 from fahvctl.analysis.exponents import check_exponent_recursion, check_top_exponent
 from fahvctl.analysis.finite_time import check_reaching_time
 from fahvctl.analysis.hurwitz import hurwitz_checks
+from fahvctl.analysis.leakage import check_leakage_equilibrium
 from fahvctl.designs.smc_design import Design
 
 __all__ = ["ValidationReport", "validate_design", "resolve_model"]
@@ -146,8 +147,22 @@ def validate_design(design: Design, *, trim: bool = True) -> ValidationReport:
         _check_operating_point(d)
         params = load_parameters(resolve_model(d))
         checks.append(_condition_within_limits(d, params))
-        checks += trim_checks(trim_at(d.velocity, d.altitude, d.gamma, params))
+        tp = trim_at(d.velocity, d.altitude, d.gamma, params)
+        checks += trim_checks(tp)
+        checks.append(check_leakage_equilibrium(d, _drift_norm(tp) if tp.success else None))
+    else:
+        checks.append(check_leakage_equilibrium(d))
     return ValidationReport(design=d, checks=tuple(checks), passed=all(c.passed for c in checks))
+
+
+def _drift_norm(tp) -> float:
+    """``||(f_V, f_h)||`` of the design model at the trim (the law's ||F|| with no command)."""
+    import numpy as np
+
+    from fahvctl.model.iolin import io_chain
+
+    _, fvec, _ = io_chain(tp.states, tp.params.design_model().vector)
+    return float(np.hypot(*fvec))
 
 
 def _check_operating_point(d: Design) -> None:

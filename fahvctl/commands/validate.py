@@ -55,6 +55,8 @@ def format_report(report) -> str:
     for c in report.checks:
         info = c.requirement.startswith("informational")
         status = "INFO" if info else ("PASS" if c.passed else "FAIL")
+        if c.passed and c.requirement.startswith("warning"):
+            status = "WARN"
         rows.append((status, c.name, _value_text(c.value), c.message))
     w_name = max(len(r[1]) for r in rows)
     w_val = min(max(len(r[2]) for r in rows), 14)

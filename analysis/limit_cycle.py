@@ -188,7 +188,7 @@ def predict_limit_cycle(design, truth, final_trim, *, chain_offset=None, bias_fl
         message=f"stable cycle at {omega / (2 * math.pi):.3g} Hz",
         frequency_hz=omega / (2 * math.pi),
         amplitude_h_dot=amp,
-        amplitude_delta_e=amp / gain_de,
+        amplitude_delta_e=float(amp / gain_de),
         unstable_frequency_hz=omega_u / (2 * math.pi),
         unstable_amplitude_h_dot=amp_u,
         **base,

@@ -38,6 +38,11 @@ def register(sub) -> None:
         action="store_true",
         help="skip the s/||s|| regularization sweep (default: run it)",
     )
+    s.add_argument(
+        "--no-ablations",
+        action="store_true",
+        help="skip the matched-truth, projection and fault-location cases (default: run them)",
+    )
     s.set_defaults(func=run_seed)
 
     t = studies.add_parser(
@@ -60,10 +65,12 @@ def register(sub) -> None:
 
 
 def _common(p, sample_time: bool = True) -> None:
+    from fahvctl.commands.common import add_truth_argument
     from fahvctl.designs.smc_design import builtin_designs
     from fahvctl.model.parameters import builtin_sets
 
     add_output_arguments(p)
+    add_truth_argument(p)
     p.add_argument(
         "--model",
         default="flexible",
@@ -174,12 +181,17 @@ def run_seed(args) -> int:
         prefilter=args.prefilter,
         fault_location=args.fault_location,
         other_model=other,
+        truth=args.truth,
     )
     cases = [_at_operating_point(c, args.operating_point) for c in cases]
     sweep = [] if args.no_regularization_sweep else study.regularization_cases(cases[0])
+    extra = [] if args.no_ablations else study.ablation_cases(cases[0])
     t0 = time.perf_counter()
-    print(f"fahvctl study seed: {len(cases) + len(sweep)} runs -> {args.out}", file=sys.stderr)
-    results = study.run_cases(cases + sweep)
+    n_runs = len(cases) + len(sweep) + len(extra)
+    print(f"fahvctl study seed: {n_runs} runs -> {args.out}", file=sys.stderr)
+    results = study.run_cases(cases + sweep + extra)
+    ablations = results[len(cases) + len(sweep) :]
+    results = results[: len(cases) + len(sweep)]
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     with study_folder(args.out, args.overwrite) as tmp:
         doc = write_seed_study(
@@ -189,6 +201,7 @@ def run_seed(args) -> int:
             command,
             cli_options(args),
             notes=notes,
+            ablations=ablations,
         )
     _summary(doc, args.out, time.perf_counter() - t0)
     return 0
@@ -198,9 +211,11 @@ def _summary(doc, out, seconds) -> None:
     head = doc["cases"][doc["headline_case"]]
     print(f"wrote {out}/report.md, metrics.json, figures and time histories ({seconds:.1f} s)")
     for label, case in doc["cases"].items():
-        held = sum(c["holds"] for c in case["claims"])
+        tested = [c for c in case["claims"] if c.get("applicable", True)]
+        held = sum(c["holds"] for c in tested)
+        na = len(case["claims"]) - len(tested)
         print(f"  {label:24s} {case['message']}; paper's claims holding: {held}/"
-              f"{len(case['claims'])}")  # fmt: skip
+              f"{len(tested)}" + (f" ({na} not applicable)" if na else ""))  # fmt: skip
     if head["provenance"].get("parameter_set", {}).get("illustrative"):
         print("  NOTE: the headline parameter set is ILLUSTRATIVE (not published coefficients)")
 
@@ -245,6 +260,7 @@ def run_sample_time(args) -> int:
             t_final=args.t_final,
             prefilter=args.prefilter,
             chain_offset=offsets[v],
+            truth=args.truth,
         )
         base = _at_operating_point(base, args.operating_point)
         cases += study.sample_time_cases(base, times)

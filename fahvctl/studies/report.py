@@ -189,9 +189,8 @@ def _fmt(x, spec=".3g"):
 def _claims_table(cr) -> list[str]:
     lines = ["| claim | holds? | criterion | evidence |", "| --- | --- | --- | --- |"]
     for c in cr.claims:
-        lines.append(
-            f"| {c.name} | {'**yes**' if c.holds else '**no**'} | {c.criterion} | {c.evidence} |"
-        )
+        verdict = getattr(c, "verdict", "yes" if c.holds else "no")
+        lines.append(f"| {c.name} | **{verdict}** | {c.criterion} | {c.evidence} |")
     return lines
 
 
@@ -244,6 +243,7 @@ def write_seed_study(
     overrides: dict | None = None,
     *,
     notes: tuple[str, ...] = (),
+    ablations=(),
 ) -> dict:
     """Write figures, metrics.json, time histories and report.md for the seed study.
 
@@ -263,6 +263,9 @@ def write_seed_study(
         Warnings the command raised before the runs (an invalid design run on request, a
         design operating-point field the study does not use); shown at the top of the
         report and kept in ``metrics.json``.
+    ablations : list of CaseResult, optional
+        The matched-truth, projection and fault-location cases
+        (:func:`fahvctl.studies.seed.ablation_cases`).
 
     Returns
     -------
@@ -307,12 +310,13 @@ def write_seed_study(
         "headline_case": head.case.label,
         "cases": {cr.case.label: cr.summary() for cr in results},
         "regularization_sweep": {cr.case.label: cr.summary()["metrics"] for cr in regularization},
+        "ablations": {cr.case.label: cr.summary() for cr in ablations},
         "provenance": prov,
         "notes": list(notes),
     }
     _write_json(out / "metrics.json", doc)
     (out / "design.toml").write_text(_design_text(head.design))
-    text = _report(head, results, regularization, prov, command, figures)
+    text = _report(head, results, regularization, prov, command, figures, ablations)
     if notes:
         title, _, rest = text.partition("\n\n")
         text = title + "\n\n" + "".join(f"> **NOTE.** {n}\n>\n" for n in notes) + "\n" + rest
@@ -320,7 +324,7 @@ def write_seed_study(
     return doc
 
 
-def _report(head, results, regularization, prov, command, figures) -> str:
+def _report(head, results, regularization, prov, command, figures, ablations=()) -> str:
     case = head.case
     tp = head.trim_point
     p = head.params
@@ -370,6 +374,10 @@ def _report(head, results, regularization, prov, command, figures) -> str:
         "Cases:",
         "",
         "- `*-paper`: the paper's law as written;",
+        "- the extra cases (unless `--no-ablations`): `*-matched`, the truth plant is the "
+        "controller's own design model; `*-projection`, theta_hat kept >= 1; `*-virtual`, the "
+        "fault on the virtual input U = B u instead of the actuators (or the reverse); "
+        "`*-unequal-E`, E1 != E2;",
         "- `*-calibrated`: the same law with the design model's derivative chain offset by its "
         "value at the initial trim, where the truth's derivatives are zero (a constant "
         "calibration that the paper does not use).",
@@ -404,10 +412,7 @@ def _report(head, results, regularization, prov, command, figures) -> str:
         f"Here the headline run ends with theta_hat = {_fmt(th.get('theta_hat_final'), '.4g')}, "
         f"which would imply E = 1/theta_hat = {_fmt(th.get('implied_effectiveness'), '.4g')} "
         f"against the true E_min = {case.true_effectiveness:g} (true theta "
-        f"{1 / case.true_effectiveness:.4f}). theta_hat tracks the size of the sliding "
-        "variables and of psi, and the regularization sweep below shows it scaling with "
-        "epsilon: it is not an effectiveness estimate, and this study does not read one "
-        "from it.",
+        f"{1 / case.true_effectiveness:.4f}). " + _theta_sentence(head, regularization),
         "",
         "## Values the paper leaves out",
         "",
@@ -423,6 +428,9 @@ def _report(head, results, regularization, prov, command, figures) -> str:
         L.append(f"| {item} | {value} | {reason} |")
     L += ["", "## Rigid and flexible sets compared", ""]
     L += _rigid_flexible(results)
+    L += _limit_cycle_section([*results, *ablations])
+    if ablations:
+        L += _ablation_sections(head, ablations)
     if regularization:
         L += ["", "## Effect of the s/||s|| regularization", ""]
         L += [
@@ -443,13 +451,7 @@ def _report(head, results, regularization, prov, command, figures) -> str:
                 f"{_fmt(math.degrees(de['chattering_index_per_s']))} | "
                 f"{_fmt(de['saturated_time_s'])} |"
             )
-        L += [
-            "",
-            "Inside the boundary layer the discontinuous term is a linear gain "
-            "(sigma_hat + v_hat)/epsilon on s; sampled at T it chatters once that gain times "
-            "T approaches 2. A thin layer (small epsilon) is the paper's idealization and is "
-            "what chatters here. See `fig6_regularization.png`.",
-        ]
+        L += ["", *_regularization_text(regularization)]
     L += ["", "## Figures", ""]
     for name in figures:
         L.append(f"- ![{name}]({name})")
@@ -485,18 +487,319 @@ def _rigid_flexible(results) -> list[str]:
                 f"{_fmt(m.get('h_tracking', {}).get('final_error'), '+.3f')} ft"
             )
         lines.append(f"- {variant}: " + "; ".join(parts) + ".")
+    lines += ["", *_bias_text(results)]
+    return lines
+
+
+def _diagnosis(cr, key):
+    return getattr(cr, "diagnosis", {}).get(key)
+
+
+def _bias_text(results) -> list[str]:
+    """The chain-bias explanation, from each case's own numbers."""
+    lines = [
+        "The design model drops the elastic forces and the elevator and canard lift and drag, "
+        "so at the truth's trim at the commanded final condition (where every true "
+        "derivative is zero) the law's derivative chain reads:",
+        "",
+        "| case | V' [ft/s^2] | V'' [ft/s^3] | h' [ft/s] | h'' [ft/s^2] | h''' [ft/s^3] | "
+        "e_V predicted by G_V = 0 [ft/s] | e_V, run (mean of the last 20 s) | "
+        "e_h predicted by G_h = 0 [ft] | e_h, run |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    rows = 0
+    for cr in results:
+        cb = _diagnosis(cr, "chain_bias")
+        if not cb:
+            continue
+        rows += 1
+        b = cb["bias"]
+        ok = cr.result.success
+        lines.append(
+            f"| {cr.case.label} | {b[0]:+.3g} | {b[1]:+.3g} | {b[2]:+.3g} | {b[3]:+.3g} | "
+            f"{b[4]:+.3g} | {cb['predicted_e_V']:+.3f} | "
+            f"{_fmt(cb['measured_e_V'], '+.3f') if ok else 'stopped'} | "
+            f"{cb['predicted_e_h']:+.3f} | "
+            f"{_fmt(cb['measured_e_h'], '+.3f') if ok else 'stopped'} |"
+        )
+    if not rows:
+        return []
+    exact = all(abs(_diagnosis(cr, "chain_bias")["bias"][2]) == 0.0 for cr in results
+                if _diagnosis(cr, "chain_bias"))  # fmt: skip
     lines += [
         "",
-        "The sets differ in what the design model leaves out. On the rigid set the elevator "
-        "produces lift (C_L^de delta_e is about half of the trim lift) and drag, and the "
-        "design model drops both, so the derivative chain the law computes is far from the "
-        "truth. The flexible set gangs a canard that cancels the elevator's lift, so only "
-        "the elevator and canard drag and the (illustrative) elastic forces remain as "
-        "mismatch. The paper's law has no term that removes a bias in the computed "
-        "derivatives: the integral surfaces settle where G = 0 is met by the *biased* "
-        "derivatives, which leaves a steady tracking error whose size is set by the "
-        "mismatch.",
+        "The paper's law has no term that removes a bias in the computed derivatives: its "
+        "integral surfaces settle where G = 0 holds for the *biased* derivatives, which "
+        "predicts the steady offsets above in closed form "
+        "(`fahvctl.analysis.chain_bias`; docs/smc-analysis.md s3). "
+        + _agreement(results)
+        + (
+            " h' = V sin(gamma) is exact (zero bias) in every case, which sets up the limit "
+            "cycle below."
+            if exact
+            else ""
+        )
+        + " The calibrated variant subtracts the chain's value at the initial trim, which "
+        "leaves only the change of the bias between the two trims.",
     ]
+    return lines
+
+
+def _agreement(results) -> str:
+    parts = []
+    for cr in results:
+        cb = _diagnosis(cr, "chain_bias")
+        if not cb or not cr.result.success or abs(cb["predicted_e_V"]) < 1.0:
+            continue
+        rel = abs(cb["measured_e_V"] - cb["predicted_e_V"]) / abs(cb["predicted_e_V"])
+        parts.append(
+            f"`{cr.case.label}`: e_V predicted {cb['predicted_e_V']:+.2f} ft/s, run "
+            f"{cb['measured_e_V']:+.2f} ft/s ({rel:.1%} apart)"
+        )
+    if not parts:
+        return "No completed run has a predicted V offset above 1 ft/s."
+    return "Where the predicted V offset exceeds 1 ft/s: " + "; ".join(parts) + "."
+
+
+def _limit_cycle_section(results) -> list[str]:
+    from fahvctl.studies.seed import CYCLE_WINDOW
+
+    rows = []
+    for cr in results:
+        lc = _diagnosis(cr, "limit_cycle")
+        if lc and "measured_e_h_dot" in lc:
+            rows.append((cr, lc))
+    if not rows:
+        return []
+    lines = [
+        "",
+        "## The e_h' limit cycle: describing function against the runs",
+        "",
+        "On the sliding surface the biased h'' and h''' terms of G_h are finite gains about "
+        "their biases, while l2h sig^(1/2)(e_h') sits at its infinite-gain point (h' is "
+        "exact). Harmonic balance on that loop predicts the cycle "
+        "(`fahvctl.analysis.limit_cycle`; docs/smc-analysis.md s3). Amplitudes are of the "
+        f"fundamental, measured over the last {CYCLE_WINDOW:g} s of each run.",
+        "",
+        "| case | predicted [Hz] | measured e_h' [Hz] | predicted e_h' amplitude [ft/s] | "
+        "measured [ft/s] | predicted delta_e fundamental, peak-to-peak [deg] | measured "
+        "[deg] | measured delta_e full peak-to-peak [deg] | agreement |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    off = []
+    for cr, lc in rows:
+        pr, me, md = lc["prediction"], lc["measured_e_h_dot"], lc["measured_delta_e"]
+        if not pr["success"]:
+            freq = _fmt(me["frequency_hz"]) if md["amplitude"] > 1e-9 else "none (rounding)"
+            lines.append(
+                f"| {cr.case.label} | none ({pr['message']}) | {freq} | "
+                f"- | {_fmt(me['amplitude'])} | - | {_fmt(math.degrees(2 * md['amplitude']))} | "
+                f"{_fmt(math.degrees(md['peak_to_peak']))} | - |"
+            )
+            continue
+        errs = [
+            abs(pr["frequency_hz"] / me["frequency_hz"] - 1.0),
+            abs(pr["amplitude_h_dot"] / me["amplitude"] - 1.0) if me["amplitude"] else math.inf,
+            abs(pr["amplitude_delta_e"] / md["amplitude"] - 1.0) if md["amplitude"] else math.inf,
+        ]
+        worst = max(errs)
+        if worst > 0.1:
+            off.append(cr.case.label)
+        lines.append(
+            f"| {cr.case.label} | {pr['frequency_hz']:.3f} | {me['frequency_hz']:.3f} | "
+            f"{pr['amplitude_h_dot']:.3g} | {me['amplitude']:.3g} | "
+            f"{pr['peak_to_peak_delta_e_deg']:.3g} | {math.degrees(2 * md['amplitude']):.3g} | "
+            f"{math.degrees(md['peak_to_peak']):.3g} | "
+            + ("within 10 %" if worst <= 0.1 else f"**off by up to {worst:.0%}**")
+            + " |"
+        )
+    lines += [
+        "",
+        "The elevator's full peak-to-peak exceeds its fundamental because the sig^(1/2) "
+        "waveform reaches it directly (odd harmonics).",
+    ]
+    if off:
+        lines[-1] += (
+            " The analysis assumes constant biases; where it is off ("
+            + ", ".join(f"`{x}`" for x in off)
+            + ") the bias changes over the cycle (on a set without a canard the elevator's "
+            "own lift, which the design model drops, moves with delta_e), and the "
+            "constant-bias loop is not the whole story."
+        )
+    return lines
+
+
+def _ablation_sections(head, ablations) -> list[str]:
+    by = {cr.case.label: cr for cr in ablations}
+    label = head.case.label
+    lines = ["", "## Matched truth and the theta_hat projection", ""]
+    adapt_rows = [head] + [
+        cr for cr in ablations if "matched" in cr.case.label or "projection" in cr.case.label
+    ]
+    lines += [
+        "| case | truth | projection | final e_V [ft/s] | final e_h [ft] | theta_hat at the "
+        "fault | min theta_hat | min sigma_hat before the fault | peak norm of s in 0.5 s "
+        "after the fault |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for cr in adapt_rows:
+        ad = _diagnosis(cr, "adaptation") or {}
+        m = cr.metrics
+        lines.append(
+            f"| {cr.case.label} | {cr.case.scenario.truth} | "
+            f"{'yes' if ad.get('theta_projection') else 'no'} | "
+            f"{_fmt(m.get('V_tracking', {}).get('final_error'), '+.3g')} | "
+            f"{_fmt(m.get('h_tracking', {}).get('final_error'), '+.3g')} | "
+            f"{_fmt(ad.get('theta_hat_at_fault'))} | {_fmt(ad.get('theta_hat_min'))} | "
+            f"{_fmt(ad.get('sigma_hat_min_before_fault'))} | "
+            f"{_fmt(ad.get('peak_s_norm_after_fault_0p5s'))} |"
+        )
+    matched = by.get(f"{label}-matched")
+    proj = by.get(f"{label}-matched-projection")
+    if matched is not None and proj is not None and matched.result.success:
+        a0, a1 = matched.diagnosis["adaptation"], proj.diagnosis["adaptation"]
+        p0 = a0["peak_s_norm_after_fault_0p5s"]
+        p1 = a1["peak_s_norm_after_fault_0p5s"]
+        lines += [
+            "",
+            "With the truth matched, the paper's law ends with |e_V| = "
+            f"{abs(matched.metrics['V_tracking']['final_error']):.2g} ft/s and |e_h| = "
+            f"{abs(matched.metrics['h_tracking']['final_error']):.2g} ft, so the misses of "
+            "the other cases come from the model mismatch, not from the implementation. "
+            "There ||s|| stays small, the leakage pulls theta_hat down to "
+            f"{a0['theta_hat_at_fault']:.3g} by the fault, and sigma_hat = (theta_hat - 1) "
+            f"psi reaches {a0['sigma_hat_min_before_fault']:.3g}: the robust term is then "
+            f"positive feedback, and ||s|| peaks at {p0:.3g} within 0.5 s of the fault. "
+            f"With the projection theta_hat stays at {a1['theta_hat_min']:.4g} or above and "
+            f"that peak is {p1:.3g} ({(p1 - p0) / p0:+.0%}). `fahvctl validate` warns about "
+            "this equilibrium (docs/smc-analysis.md s2).",
+        ]
+    lines += [
+        "",
+        "The paper's claims on these and the fault-location cases, with the criteria above:",
+        "",
+        "| case | " + " | ".join(c.name for c in head.claims) + " |",
+        "| --- | " + " | ".join("---" for _ in head.claims) + " |",
+    ]
+    for cr in [head, *ablations]:
+        verdicts = {c.name: c.verdict for c in cr.claims}
+        lines.append(
+            f"| {cr.case.label} | "
+            + " | ".join(verdicts.get(c.name, "-") for c in head.claims)
+            + " |"
+        )
+    lines += ["", "## Where the fault acts", ""]
+    pairs = [
+        (head, by.get(f"{label}-virtual")),
+        (by.get(f"{label}-unequal-E"), by.get(f"{label}-unequal-E-virtual")),
+    ]
+    lines += [
+        "| cases | E1, E2 | locations | max abs difference in V [ft/s] | in h [ft] | "
+        "in delta_e [deg] |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    diffs = []
+    for a, b in pairs:
+        if a is None or b is None:
+            continue
+        ra, rb = a.result, b.result
+        n = min(ra.time.size, rb.time.size)
+        d = [
+            float(np.max(np.abs(np.asarray(ra[k])[:n] - np.asarray(rb[k])[:n])))
+            for k in ("V", "h", "delta_e")
+        ]
+        diffs.append(d)
+        e1, e2 = a.case.effectiveness
+        lines.append(
+            f"| {a.case.label} / {b.case.label} | {e1:g}, {e2:g} | "
+            f"{a.case.fault_location} / {b.case.fault_location} | {d[0]:.3g} | {d[1]:.3g} | "
+            f"{math.degrees(d[2]):.3g} |"
+        )
+    if len(diffs) == 2:
+        d_eq, d_ne = diffs
+        e1, e2 = head.case.effectiveness
+        lines += [
+            "",
+            f"The headline fault has E1 = {e1:g}, E2 = {e2:g}. With E1 = E2 = e, E = e I "
+            "commutes with B, so B^-1 E B = E: a fault on the virtual input U = B u and one on "
+            "the actuators are the same fault, and the seed's case cannot show where a fault "
+            f"acts (here the two runs differ by {d_eq[0]:.2g} ft/s in V, rounding). With "
+            f"E1 != E2 they differ: by {d_ne[0]:.3g} ft/s in V, {d_ne[1]:.3g} ft in h and "
+            f"{math.degrees(d_ne[2]):.3g} deg in delta_e.",
+        ]
+    return lines
+
+
+def _theta_sentence(head, regularization) -> str:
+    """What theta_hat is, from the run's and the sweep's numbers."""
+    text = (
+        "With the leakage term -eps0 theta_hat, theta_hat is an adaptive gain whose "
+        "equilibrium is psi ||s|| / eps0, not a consistent estimator of theta"
+    )
+    done = [cr for cr in regularization if cr.result.success and "adaptive" in cr.metrics]
+    if len(done) >= 2:
+        done = sorted(done, key=lambda cr: cr.case.s_regularization)
+        th = [cr.metrics["adaptive"]["theta_hat_final"] for cr in done]
+        eps = [cr.case.s_regularization for cr in done]
+        rising = all(b >= a for a, b in zip(th, th[1:], strict=False))
+        text += (
+            f"; over the completed runs of the regularization sweep it ends between "
+            f"{min(th):.3g} and {max(th):.3g} for epsilon from {eps[0]:g} to {eps[-1]:g} ("
+            + ("rising with epsilon" if rising else "not monotonic in epsilon")
+            + "), while the true theta is the same in all of them"
+        )
+    return text + ". It is not an effectiveness estimate; this study does not read one from it."
+
+
+def _regularization_text(regularization) -> list[str]:
+    """The sweep's explanation, with each run's boundary-layer gain and chattering verdict."""
+    from fahvctl.studies.seed import CHATTER_ELEVATOR_RATE
+
+    chatter, calm, gains_chatter, gains_calm = [], [], [], []
+    lines = [
+        "Inside the boundary layer the discontinuous term is a linear gain K = "
+        "(sigma_hat + v_hat)/epsilon on s; for a sampled first-order loop the simplest "
+        "estimate puts the onset of chattering near K T = 2. Per run, K T at the end and "
+        f"the verdict (an elevator total variation above "
+        f"{math.degrees(CHATTER_ELEVATOR_RATE):g} deg/s counts as chattering):",
+        "",
+    ]
+    for cr in regularization:
+        r = cr.result
+        eps = cr.case.s_regularization
+        if not r.success or not r.time.size or "sigma_hat" not in r:
+            lines.append(f"- epsilon = {eps:g}: stopped ({r.message})")
+            chatter.append(eps)
+            continue
+        gain_t = (float(r["sigma_hat"][-1]) + float(r["v_hat"][-1])) / eps * cr.case.sample_time
+        rate = cr.metrics["inputs"]["delta_e"]["chattering_index_per_s"]
+        chat = rate > CHATTER_ELEVATOR_RATE
+        (chatter if chat else calm).append(eps)
+        (gains_chatter if chat else gains_calm).append(gain_t)
+        lines.append(
+            f"- epsilon = {eps:g}: gain x T = {gain_t:.3g}, elevator variation "
+            f"{math.degrees(rate):.3g} deg/s ({'chattering' if chat else 'no chattering'})"
+        )
+    lines += [
+        "",
+        "Chattering or stopped: "
+        + (", ".join(f"{e:g}" for e in chatter) or "none")
+        + "; smooth: "
+        + (", ".join(f"{e:g}" for e in calm) or "none")
+        + ".",
+    ]
+    if gains_chatter and gains_calm:
+        lines[-1] += (
+            f" The smooth runs have K T up to {max(gains_calm):.3g}, the chattering ones from "
+            f"{min(gains_chatter):.3g}: the K T = 2 estimate "
+            + (
+                "separates them."
+                if max(gains_calm) < 2.0 <= min(gains_chatter)
+                else "is only a rough guide here (K T at the end of the run is not the "
+                "whole loop gain)."
+            )
+        )
+    lines[-1] += " See `fig6_regularization.png`."
     return lines
 
 

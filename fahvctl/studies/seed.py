@@ -38,6 +38,9 @@ __all__ = [
     "check_claims",
     "seed_cases",
     "regularization_cases",
+    "ablation_cases",
+    "with_effectiveness",
+    "settled_band",
     "sample_time_cases",
     "sample_time_table",
     "model_tag",
@@ -195,12 +198,24 @@ def seed_case(
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
 class Claim:
-    """One of the paper's claims, checked with a stated criterion."""
+    """One of the paper's claims, checked with a stated criterion.
+
+    ``applicable=False`` marks a claim the run cannot test (the flexible states on a set
+    without elastic coupling); its ``holds`` is then False and means nothing.
+    """
 
     name: str
     holds: bool
     criterion: str
     evidence: str
+    applicable: bool = True
+
+    @property
+    def verdict(self) -> str:
+        """``"yes"``, ``"no"`` or ``"not applicable"``."""
+        if not self.applicable:
+            return "not applicable"
+        return "yes" if self.holds else "no"
 
     def as_dict(self) -> dict:
         """JSON-ready."""
@@ -219,10 +234,13 @@ class CaseResult:
     metrics: dict
     claims: tuple[Claim, ...]
     wall_time: float
+    diagnosis: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
+    """Numbers the report's explanations are derived from (:func:`diagnose`)."""
 
     def summary(self) -> dict:
-        """JSON-ready summary (metrics, claims, provenance)."""
+        """JSON-ready summary (metrics, claims, diagnosis, provenance)."""
         return {
+            "diagnosis": dict(self.diagnosis),
             "case": self.case.as_dict(),
             "success": self.result.success,
             "message": self.result.message,
@@ -278,7 +296,75 @@ def run_case(case: StudyCase) -> CaseResult:
         metrics=metrics,
         claims=check_claims(res, case, tp),
         wall_time=wall,
+        diagnosis=MappingProxyType(diagnose(case, params, design, tp, res)),
     )
+
+
+CYCLE_WINDOW = 50.0
+"""Final window [s] over which the limit cycle is measured (after the fault transient)."""
+
+
+def diagnose(case, params, design, tp, res) -> dict:
+    """The numbers behind the report's explanations, for one run of the seed's SMC.
+
+    - ``chain_bias``: the law's derivative chain at the truth's trim at the commanded final
+      condition, where the true derivatives are zero
+      (:func:`fahvctl.analysis.chain_bias.chain_biases`), and the steady offsets ``e_V``,
+      ``e_h`` that ``G = 0`` then predicts, beside the run's mean over the last
+      :data:`SETTLE_WINDOW`;
+    - ``limit_cycle``: the describing-function prediction
+      (:func:`fahvctl.analysis.limit_cycle.predict_limit_cycle`) and the cycle measured on
+      e_h' and delta_e over the last :data:`CYCLE_WINDOW`;
+    - ``adaptation``: theta_hat at the fault and its minimum, the most negative sigma_hat
+      before the fault, and the peak ||s|| in the first 0.5 s after it.
+
+    Returns an empty dict for a controller without the SMC's diagnostics.
+    """
+    from fahvctl.analysis.chain_bias import chain_biases, steady_offsets
+    from fahvctl.analysis.limit_cycle import measure_cycle, predict_limit_cycle
+    from fahvctl.model.iolin import io_chain
+
+    t = np.asarray(res.time)
+    if "theta_hat" not in res or "s_V" not in res or not t.size:
+        return {}
+    out: dict = {}
+    offset = None
+    if case.chain_offset == "trim":
+        offset = io_chain(tp.states, params.design_model().vector)[0]
+    final = trim(tp.velocity + case.delta_velocity, tp.altitude + case.delta_altitude, 0.0, params)
+    last = t >= t[-1] - SETTLE_WINDOW
+    if final.success:
+        biases = chain_biases(params, final, offset)
+        e_v, e_h = steady_offsets(design, biases)
+        out["chain_bias"] = {
+            "names": ["V_dot", "V_ddot", "h_dot", "h_ddot", "h_dddot"],
+            "bias": list(biases),
+            "predicted_e_V": e_v,
+            "predicted_e_h": e_h,
+            "measured_e_V": float(np.mean((np.asarray(res["V"]) - res["V_d"])[last])),
+            "measured_e_h": float(np.mean((np.asarray(res["h"]) - res["h_d"])[last])),
+        }
+        pred = predict_limit_cycle(design, params, final, chain_offset=offset)
+        lc = {"prediction": pred.as_dict()}
+        if res.success and t[-1] - CYCLE_WINDOW >= min(case.t_fault, t[-1]) - 1e-9:
+            w = t >= t[-1] - CYCLE_WINDOW
+            h_dot = np.asarray(res["V"]) * np.sin(np.asarray(res["gamma"]))
+            lc["measured_e_h_dot"] = measure_cycle(t[w], (h_dot - res["h_d_dot"])[w]).as_dict()
+            lc["measured_delta_e"] = measure_cycle(t[w], np.asarray(res["delta_e"])[w]).as_dict()
+        out["limit_cycle"] = lc
+    theta = np.asarray(res["theta_hat"])
+    sigma = np.asarray(res["sigma_hat"])
+    s_norm = np.hypot(res["s_V"], res["s_h"])
+    pre = t < case.t_fault
+    surge = (t >= case.t_fault) & (t < case.t_fault + 0.5)
+    out["adaptation"] = {
+        "theta_hat_at_fault": float(theta[pre][-1]) if pre.any() else math.nan,
+        "theta_hat_min": float(theta.min()),
+        "sigma_hat_min_before_fault": float(sigma[pre].min()) if pre.any() else math.nan,
+        "peak_s_norm_after_fault_0p5s": float(s_norm[surge].max()) if surge.any() else math.nan,
+        "theta_projection": bool(case.options.get("theta_projection", False)),
+    }
+    return out
 
 
 # Criteria for the paper's claims (docs/seed-errata.md s7). Stated here, once.
@@ -288,6 +374,65 @@ SETTLE_WINDOW = 20.0
 """Final window [s] over which "converges" and "settles to a constant" are judged."""
 CONSTANT_TOLERANCE = 0.01
 """Relative peak-to-peak variation over :data:`SETTLE_WINDOW` that counts as constant."""
+BAND_FRACTION = 0.1
+"""Half-width of the settled band of s after the fault, as a fraction of the fault
+transient's peak |s - s_final| (a tenth: what is left is small *compared with the fault's own
+effect*; s(0) and the pre-fault reaching phase do not enter, unlike a comparison with the
+pre-fault peak, which fails even with a matched truth)."""
+
+
+def settled_band(time, s, t_fault: float, t_end: float) -> dict:
+    """The fault transient of a sliding variable and the band it settles into.
+
+    Parameters
+    ----------
+    time, s : array_like
+        The recorded time [s] and sliding variable.
+    t_fault, t_end : float
+        Fault onset and end of the run [s].
+
+    Returns
+    -------
+    dict
+        ``center`` (mean over the last :data:`SETTLE_WINDOW`), ``transient_peak``
+        (max |s - center| after the fault), ``half_width`` (:data:`BAND_FRACTION` of it),
+        ``final_half_range`` (half the peak-to-peak over the last window), ``settle_time``
+        (the last time after the fault when |s - center| exceeds the band, or ``t_fault``)
+        and ``settled`` (that time lies before the last window).
+
+    Examples
+    --------
+    >>> t = np.linspace(0.0, 200.0, 20001)
+    >>> s = np.where(t < 100, 0.0, 2.0 * np.exp(-(t - 100.0)))
+    >>> band = settled_band(t, s, 100.0, 200.0)
+    >>> bool(band["settled"]), round(band["settle_time"], 1)
+    (True, 102.3)
+    """
+    t = np.asarray(time)
+    s = np.asarray(s, dtype=float)
+    last = t >= t_end - SETTLE_WINDOW
+    center = float(np.mean(s[last]))
+    post = t >= t_fault
+    dev = np.abs(s[post] - center)
+    peak = float(dev.max()) if dev.size else math.nan
+    width = BAND_FRACTION * peak
+    outside = np.flatnonzero(dev > width)
+    settle = float(t[post][outside[-1]]) if outside.size else float(t_fault)
+    return {
+        "center": center,
+        "transient_peak": peak,
+        "half_width": width,
+        "final_half_range": float(0.5 * (s[last].max() - s[last].min())),
+        "settle_time": settle,
+        "settled": bool(math.isfinite(peak) and settle <= t_end - SETTLE_WINDOW),
+    }
+
+
+def _has_elastic_coupling(params: VehicleParameters) -> bool:
+    """True when the set's elastic modes are excited or feed back (any coupling != 0)."""
+    from fahvctl.model import layout
+
+    return any(params[k] != 0.0 for k in layout.SECTIONS["coupling"])
 
 
 def _window(res: SimulationResult, t_from: float):
@@ -336,24 +481,40 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
         )
     )
     faulty = case.true_effectiveness < 1.0 and t_end > case.t_fault
-    if faulty and "s_V" in res:
-        pre = t < case.t_fault
-        post = t >= case.t_fault
+    if faulty and "s_V" in res and t_end - case.t_fault <= SETTLE_WINDOW:
+        claims.append(
+            Claim(
+                name="s_V and s_h show only small oscillations after the fault",
+                holds=False,
+                applicable=False,
+                criterion=f"needs more than {SETTLE_WINDOW:g} s of run after the fault",
+                evidence=f"the run ends {t_end - case.t_fault:.3g} s after the fault",
+            )
+        )
+    elif faulty and "s_V" in res:
         parts = []
         ok = full
         for name in ("s_V", "s_h"):
-            s = np.asarray(res[name])
-            peak_pre = float(np.max(np.abs(s[pre]))) if pre.any() else math.nan
-            peak_post = float(np.max(np.abs(s[post])))
-            ok = ok and peak_post <= peak_pre
-            parts.append(f"{name}: peak {peak_post:.3g} after the fault vs {peak_pre:.3g} before")
+            band = settled_band(t, res[name], case.t_fault, t_end)
+            ok = ok and band["settled"]
+            where = (
+                f"settled by t = {band['settle_time']:.1f} s"
+                if band["settled"]
+                else f"still outside the band at t = {band['settle_time']:.1f} s"
+            )
+            parts.append(
+                f"{name}: fault transient peak {band['transient_peak']:.3g}; {where} into "
+                f"{band['center']:.3g} +/- {band['half_width']:.2g} (last {SETTLE_WINDOW:g} s: "
+                f"+/- {band['final_half_range']:.2g})"
+            )
         claims.append(
             Claim(
                 name="s_V and s_h show only small oscillations after the fault",
                 holds=bool(ok),
                 criterion=(
-                    "after the fault each |s| stays below its peak of the manoeuvre before "
-                    "the fault (the reaching/tracking phase)"
+                    "the run completes (the fault transient is bounded), and each s then "
+                    f"settles, before the last {SETTLE_WINDOW:g} s, into a band about its "
+                    f"final mean of half-width {BAND_FRACTION:.0%} of its transient peak"
                 ),
                 evidence="; ".join(parts),
             )
@@ -374,7 +535,20 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
                 evidence=f"v_hat(end) = {float(v[-1]):.4g}, change over the window {change:+.3g}",
             )
         )
-    if t_end > SETTLE_WINDOW:
+    if t_end > SETTLE_WINDOW and not _has_elastic_coupling(tp.params):
+        claims.append(
+            Claim(
+                name="the flexible states settle to constants",
+                holds=False,
+                applicable=False,
+                criterion="needs a parameter set with elastic coupling",
+                evidence=(
+                    f"{tp.params.name} has no elastic coupling: eta_i stay identically zero, "
+                    "so the claim cannot fail here and is not tested"
+                ),
+            )
+        )
+    elif t_end > SETTLE_WINDOW:
         last = _window(res, t_end - SETTLE_WINDOW)
         parts = []
         ok = full
@@ -460,6 +634,74 @@ def seed_cases(
         cases.append(seed_case(f"{tag}-paper", model=m, chain_offset="none", **common))
         cases.append(seed_case(f"{tag}-calibrated", model=m, chain_offset="trim", **common))
     return cases
+
+
+UNEQUAL_EFFECTIVENESS = (0.9, 0.6)
+"""(E1, E2) of the unequal-fault cases: with E1 = E2 = e, E = e I commutes with B, so
+B^-1 E B = E and the fault's location cannot matter; with E1 != E2 it can."""
+
+
+def with_effectiveness(case: StudyCase, effectiveness, *, label: str) -> StudyCase:
+    """``case`` with its loss-of-effectiveness fault replaced by ``(E1, E2)`` on
+    ``(Phi_c, delta_e)`` (same onset and location)."""
+    from fahvctl.sim.actuators import Fault
+
+    sc = case.scenario
+    faults = tuple(
+        (
+            channel,
+            Fault(
+                kind="loss_of_effectiveness",
+                t_fault=case.t_fault,
+                effectiveness=float(e),
+                location=sc.fault_location,
+            ),
+        )
+        for channel, e in zip(("Phi_c", "delta_e"), effectiveness, strict=True)
+    )
+    return dataclasses.replace(case, label=label, scenario=dataclasses.replace(sc, faults=faults))
+
+
+def ablation_cases(head: StudyCase) -> list[StudyCase]:
+    """The study's extra cases around the headline ``head`` (each changes one thing):
+
+    - ``-matched``: the truth is the design model (docs/smc-analysis.md s1);
+    - ``-matched-projection`` and ``-calibrated-projection``: theta_hat kept >= 1 (s2);
+    - ``-virtual``: the same E1 = E2 fault on the virtual input U instead of the actuators
+      (or the reverse), which cannot change anything (s4);
+    - ``-unequal-E`` and ``-unequal-E-virtual``: E = :data:`UNEQUAL_EFFECTIVENESS` at both
+      locations, where it can.
+    """
+    label = head.label
+    matched = dataclasses.replace(
+        head,
+        label=f"{label}-matched",
+        scenario=dataclasses.replace(head.scenario, truth="design-model"),
+    )
+    proj = {"theta_projection": True}
+    other = "virtual_input" if head.fault_location == "actuator" else "actuator"
+
+    def moved(case: StudyCase, new_label: str) -> StudyCase:
+        return dataclasses.replace(
+            case, label=new_label, scenario=case.scenario.with_fault_location(other)
+        )
+
+    unequal = with_effectiveness(head, UNEQUAL_EFFECTIVENESS, label=f"{label}-unequal-E")
+    tag = label.rsplit("-", 1)[0]
+    return [
+        matched,
+        dataclasses.replace(
+            matched, label=f"{label}-matched-projection", options={**head.options, **proj}
+        ),
+        dataclasses.replace(
+            head,
+            label=f"{tag}-calibrated-projection",
+            options={**head.options, "chain_offset": "trim", **proj},
+        ),
+        moved(head, f"{label}-virtual"),
+        unequal,
+        moved(unequal, f"{label}-unequal-E-virtual"),
+    ]
 
 
 def regularization_cases(base: StudyCase, values=(1e-3, 0.1, 1.0, 3.0, 10.0, 30.0)):

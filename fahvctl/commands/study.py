@@ -211,9 +211,10 @@ def _summary(doc, out, seconds) -> None:
     head = doc["cases"][doc["headline_case"]]
     print(f"wrote {out}/report.md, metrics.json, figures and time histories ({seconds:.1f} s)")
     for label, case in doc["cases"].items():
-        tested = [c for c in case["claims"] if c.get("applicable", True)]
+        judged = case.get("assessed_claims") or case["claims"]
+        tested = [c for c in judged if c.get("applicable", True)]
         held = sum(c["holds"] for c in tested)
-        na = len(case["claims"]) - len(tested)
+        na = len(judged) - len(tested)
         print(f"  {label:24s} {case['message']}; paper's claims holding: {held}/"
               f"{len(tested)}" + (f" ({na} not applicable)" if na else ""))  # fmt: skip
     if head["provenance"].get("parameter_set", {}).get("illustrative"):

@@ -188,10 +188,28 @@ def _fmt(x, spec=".3g"):
 
 def _claims_table(cr) -> list[str]:
     lines = ["| claim | holds? | criterion | evidence |", "| --- | --- | --- | --- |"]
-    for c in cr.claims:
+    for c in _judged(cr):
         verdict = getattr(c, "verdict", "yes" if c.holds else "no")
         lines.append(f"| {c.name} | **{verdict}** | {c.criterion} | {c.evidence} |")
     return lines
+
+
+def _judged(cr):
+    """The claims the report judges by: the revised criteria when the result has them."""
+    return getattr(cr, "assessed_claims", ()) or cr.claims
+
+
+def _criteria_changes(results) -> list[str]:
+    """Where the first reproduction's criteria give another verdict than the revised ones."""
+    out = []
+    for cr in results:
+        old = {c.name: c for c in cr.claims}
+        for c in getattr(cr, "assessed_claims", ()):
+            before = old.get(c.name)
+            if before is not None and (before.holds, True) != (c.holds, c.applicable):
+                was = "yes" if before.holds else "no"
+                out.append(f"`{cr.case.label}`, {c.name}: {was} -> {c.verdict}")
+    return out
 
 
 def _final_against_command(cr) -> tuple[float, float]:
@@ -383,6 +401,21 @@ def _report(head, results, regularization, prov, command, figures, ablations=())
         "calibration that the paper does not use).",
         "",
         "## The paper's claims",
+        "",
+    ]
+    changes = _criteria_changes(results)
+    L += [
+        "Judged by the revised criteria (docs/smc-analysis.md s4): after the fault, s must "
+        "settle into a band that is small against the fault's own transient (comparing it "
+        "with the pre-fault peak, which s(0) sets, fails even with a matched truth), and the "
+        "flexible-state claim is not applicable on a set without elastic coupling. "
+        "`metrics.json` keeps the first reproduction's verdicts under `claims` and these "
+        "under `assessed_claims`. "
+        + (
+            "Where they differ: " + "; ".join(changes) + "."
+            if changes
+            else "They agree on every case here."
+        ),
         "",
     ]
     for cr in results:
@@ -678,14 +711,14 @@ def _ablation_sections(head, ablations) -> list[str]:
         "",
         "The paper's claims on these and the fault-location cases, with the criteria above:",
         "",
-        "| case | " + " | ".join(c.name for c in head.claims) + " |",
-        "| --- | " + " | ".join("---" for _ in head.claims) + " |",
+        "| case | " + " | ".join(c.name for c in _judged(head)) + " |",
+        "| --- | " + " | ".join("---" for _ in _judged(head)) + " |",
     ]
     for cr in [head, *ablations]:
-        verdicts = {c.name: c.verdict for c in cr.claims}
+        verdicts = {c.name: c.verdict for c in _judged(cr)}
         lines.append(
             f"| {cr.case.label} | "
-            + " | ".join(verdicts.get(c.name, "-") for c in head.claims)
+            + " | ".join(verdicts.get(c.name, "-") for c in _judged(head))
             + " |"
         )
     lines += ["", "## Where the fault acts", ""]

@@ -218,8 +218,11 @@ class Claim:
         return "yes" if self.holds else "no"
 
     def as_dict(self) -> dict:
-        """JSON-ready."""
-        return dataclasses.asdict(self)
+        """JSON-ready (``applicable`` only when False, so earlier records keep their form)."""
+        d = dataclasses.asdict(self)
+        if self.applicable:
+            del d["applicable"]
+        return d
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -236,6 +239,8 @@ class CaseResult:
     wall_time: float
     diagnosis: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     """Numbers the report's explanations are derived from (:func:`diagnose`)."""
+    assessed_claims: tuple[Claim, ...] = ()
+    """The claims under the revised criteria (``check_claims(..., revised=True)``)."""
 
     def summary(self) -> dict:
         """JSON-ready summary (metrics, claims, diagnosis, provenance)."""
@@ -247,6 +252,7 @@ class CaseResult:
             "trim": self.trim_point.as_dict(),
             "metrics": self.metrics,
             "claims": [c.as_dict() for c in self.claims],
+            "assessed_claims": [c.as_dict() for c in self.assessed_claims],
             "provenance": dict(self.result.provenance),
             "wall_time_s": self.wall_time,
         }
@@ -295,6 +301,7 @@ def run_case(case: StudyCase) -> CaseResult:
         result=res,
         metrics=metrics,
         claims=check_claims(res, case, tp),
+        assessed_claims=check_claims(res, case, tp, revised=True),
         wall_time=wall,
         diagnosis=MappingProxyType(diagnose(case, params, design, tp, res)),
     )
@@ -439,7 +446,9 @@ def _window(res: SimulationResult, t_from: float):
     return np.asarray(res.time) >= t_from
 
 
-def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple[Claim, ...]:
+def check_claims(
+    res: SimulationResult, case: StudyCase, tp: TrimPoint, *, revised: bool = False
+) -> tuple[Claim, ...]:
     """Check the paper's claims on one run, each with its criterion and the evidence.
 
     Parameters
@@ -450,6 +459,14 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
         Its configuration (commands, fault time).
     tp : TrimPoint
         The initial trim.
+    revised : bool, optional
+        False (default): the criteria of the first reproduction, kept so that recorded
+        results stay comparable (``CaseResult.claims``, ``"claims"`` in metrics.json). True:
+        the revised criteria the report judges by (``CaseResult.assessed_claims``;
+        docs/smc-analysis.md s4): the fault transient of s, then a settled band, instead of
+        a comparison with the pre-fault peak (set by s(0), it fails even with a matched
+        truth); and "not applicable" for the flexible states on a set without elastic
+        coupling (where they stay zero and the claim cannot fail).
 
     Returns
     -------
@@ -481,7 +498,29 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
         )
     )
     faulty = case.true_effectiveness < 1.0 and t_end > case.t_fault
-    if faulty and "s_V" in res and t_end - case.t_fault <= SETTLE_WINDOW:
+    if faulty and "s_V" in res and not revised:
+        pre = t < case.t_fault
+        post = t >= case.t_fault
+        parts = []
+        ok = full
+        for name in ("s_V", "s_h"):
+            s = np.asarray(res[name])
+            peak_pre = float(np.max(np.abs(s[pre]))) if pre.any() else math.nan
+            peak_post = float(np.max(np.abs(s[post])))
+            ok = ok and peak_post <= peak_pre
+            parts.append(f"{name}: peak {peak_post:.3g} after the fault vs {peak_pre:.3g} before")
+        claims.append(
+            Claim(
+                name="s_V and s_h show only small oscillations after the fault",
+                holds=bool(ok),
+                criterion=(
+                    "after the fault each |s| stays below its peak of the manoeuvre before "
+                    "the fault (the reaching/tracking phase)"
+                ),
+                evidence="; ".join(parts),
+            )
+        )
+    elif revised and faulty and "s_V" in res and t_end - case.t_fault <= SETTLE_WINDOW:
         claims.append(
             Claim(
                 name="s_V and s_h show only small oscillations after the fault",
@@ -491,7 +530,7 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
                 evidence=f"the run ends {t_end - case.t_fault:.3g} s after the fault",
             )
         )
-    elif faulty and "s_V" in res:
+    elif revised and faulty and "s_V" in res:
         parts = []
         ok = full
         for name in ("s_V", "s_h"):
@@ -535,7 +574,7 @@ def check_claims(res: SimulationResult, case: StudyCase, tp: TrimPoint) -> tuple
                 evidence=f"v_hat(end) = {float(v[-1]):.4g}, change over the window {change:+.3g}",
             )
         )
-    if t_end > SETTLE_WINDOW and not _has_elastic_coupling(tp.params):
+    if revised and t_end > SETTLE_WINDOW and not _has_elastic_coupling(tp.params):
         claims.append(
             Claim(
                 name="the flexible states settle to constants",

@@ -537,6 +537,13 @@ def seed_metrics(work: Path) -> dict:
     return json.loads(metrics.read_text(encoding="utf-8"))
 
 
+def _verdict(claim: dict) -> str:
+    """yes, no or not applicable (the revised criteria, docs/smc-analysis.md s4)."""
+    if not claim.get("applicable", True):
+        return "not applicable"
+    return "yes" if claim["holds"] else "no"
+
+
 class SeedClaims(_Directive):
     """The seed study's claims per case: holds or not, and the evidence."""
 
@@ -552,8 +559,8 @@ class SeedClaims(_Directive):
                 )
             )
             rows = [
-                [c["name"], [nodes.strong(text="yes" if c["holds"] else "no")], c["evidence"]]
-                for c in case["claims"]
+                [c["name"], [nodes.strong(text=_verdict(c))], c["evidence"]]
+                for c in case.get("assessed_claims") or case["claims"]
             ]
             out.append(_table(["claim", "holds", "evidence"], rows, [5, 1, 9]))
         return out

@@ -67,7 +67,9 @@ def critical_s_norm(*, drift_norm: float, k_min: float, tau: float, eps0: float,
     """
     kw = {"drift_norm": drift_norm, "k_min": k_min, "tau": tau, "eps0": eps0, "eps1": eps1}
     lo, hi = 0.0, 1.0
-    while leakage_equilibrium(hi, **kw) < 1.0:
+    for _ in range(2100):  # doubling reaches float overflow (inf) long before this
+        if not leakage_equilibrium(hi, **kw) < 1.0:
+            break
         hi *= 2.0
     for _ in range(200):
         mid = 0.5 * (lo + hi)
@@ -93,17 +95,27 @@ def check_leakage_equilibrium(design, drift_norm: float | None = None) -> CheckR
     -------
     CheckResult
         ``passed`` is always True (a warning never fails a design); ``requirement`` starts
-        with ``"warning"`` when the hazard exists; ``value`` is ``s_crit``.
+        with ``"warning"`` (every eps0 > 0 has the hazard), or with ``"informational"`` when
+        the constants are out of range and other checks already fail; ``value`` is
+        ``s_crit``.
     """
     f0 = 0.0 if drift_norm is None else float(drift_norm)
     k_min = min(design.kV, design.kh)
+    if not (design.p0 > 0 and design.eps0 > 0 and design.eps1 > 0 and 0 < design.tau < 1):
+        return CheckResult(
+            name="adaptation.leakage_equilibrium",
+            passed=True,
+            value="not evaluated",
+            requirement="informational: needs p0, eps0, eps1 > 0 and tau in (0, 1)",
+            message="adaptation: leakage equilibrium not evaluated (see the positivity and "
+            "range checks)",
+        )
     s_crit = critical_s_norm(
         drift_norm=f0, k_min=k_min, tau=design.tau, eps0=design.eps0, eps1=design.eps1
     )
     s0 = None
     if design.sV0 is not None and design.sh0 is not None:
         s0 = math.hypot(design.sV0, design.sh0)
-    hazard = design.eps0 > 0.0
     where = "at the operating point" if drift_norm is not None else "no trim: taken as 0"
     text = (
         f"theta_hat* = psi ||s|| / eps0 < 1 whenever ||s|| < {s_crit:.3g} (||F_0|| = {f0:.4g}, "
@@ -122,8 +134,6 @@ def check_leakage_equilibrium(design, drift_norm: float | None = None) -> CheckR
         requirement=(
             "warning: theta_hat >= 1 at the leakage equilibrium; use the SMC's "
             "theta_projection option (docs/smc-analysis.md s2)"
-            if hazard
-            else "theta_hat >= 1 at the leakage equilibrium (eps0 = 0: no leakage)"
         ),
-        message=("adaptation.eps0: " + text) if hazard else "no leakage (eps0 = 0)",
+        message="adaptation.eps0: " + text,
     )

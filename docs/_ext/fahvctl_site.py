@@ -428,6 +428,16 @@ class ScenarioSchema(_Directive):
                 "one of " + ", ".join(scenarios.PREFILTERS),
             ]
         )
+        from fahvctl.model import truth
+
+        rows.append(
+            [
+                [_code("maneuver.truth")],
+                "string",
+                f"optional (default {truth.DEFAULT_TRUTH!r})",
+                "the plant simulated, one of " + ", ".join(truth.TRUTHS),
+            ]
+        )
         for key, kind in scenarios._SIMULATION.items():
             default = getattr(scenarios.Scenario, key)
             rows.append(

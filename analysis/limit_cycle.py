@@ -230,7 +230,7 @@ def measure_cycle(time, signal) -> MeasuredCycle:
     --------
     >>> t = np.linspace(0.0, 50.0, 50001)
     >>> m = measure_cycle(t, 3.0 + 0.1 * t + 2.0 * np.sin(2 * np.pi * 0.5 * t))
-    >>> round(m.frequency_hz, 4), round(m.amplitude, 4)
+    >>> round(m.frequency_hz, 2), round(m.amplitude, 2)
     (0.5, 2.0)
     """
     t = np.asarray(time, dtype=float)

@@ -385,6 +385,8 @@ def _report(head, results, regularization, prov, command, figures, ablations=())
         f"t >= {case.t_fault:g} s, acting on the **{case.fault_location.replace('_', ' ')}**",
         f"- {case.t_final:g} s of flight, controller sampled at {1.0 / case.sample_time:g} Hz "
         "(zero-order hold), plant integrated by RK4 between samples",
+        f"- truth plant: `{case.scenario.truth}` (`fahvctl.model.truth`; `design-model` "
+        "simulates the controller's own model, docs/smc-analysis.md s1)",
         "- controller: Table 1 gains and exponents from the design file; the derivative chain "
         "and B come from the design model (no elastic terms in the forces, no elevator or "
         "canard in lift and drag) of the same parameter set",
@@ -392,13 +394,13 @@ def _report(head, results, regularization, prov, command, figures, ablations=())
         "Cases:",
         "",
         "- `*-paper`: the paper's law as written;",
+        "- `*-calibrated`: the same law with the design model's derivative chain offset by its "
+        "value at the initial trim, where the truth's derivatives are zero (a constant "
+        "calibration that the paper does not use);",
         "- the extra cases (unless `--no-ablations`): `*-matched`, the truth plant is the "
         "controller's own design model; `*-projection`, theta_hat kept >= 1; `*-virtual`, the "
         "fault on the virtual input U = B u instead of the actuators (or the reverse); "
-        "`*-unequal-E`, E1 != E2;",
-        "- `*-calibrated`: the same law with the design model's derivative chain offset by its "
-        "value at the initial trim, where the truth's derivatives are zero (a constant "
-        "calibration that the paper does not use).",
+        "`*-unequal-E`, E1 != E2.",
         "",
         "## The paper's claims",
         "",

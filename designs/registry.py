@@ -98,7 +98,7 @@ BUILTIN: Mapping[str, DesignEntry] = MappingProxyType(
                 "afts-smc",
                 "fahvctl.designs.smc:create",
                 "the seed's adaptive finite-time SMC, the paper's law; options chain_offset, "
-                "s_regularization, adapt, robust",
+                "s_regularization, adapt, robust, theta_projection",
                 "wang2013",
             ),
             _entry(

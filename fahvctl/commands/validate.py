@@ -1,7 +1,9 @@
 """``fahvctl validate DESIGN.toml``: run every gain-selection and trim check on a design file.
 
 Exit 0 when every check passes, 1 when any fails, 2 when the file cannot be read or is
-malformed (a one-line reason on stderr).
+malformed (a one-line reason on stderr). ``INFO`` lines are informational and ``WARN`` lines
+are warnings (for example the leakage equilibrium of theta_hat, docs/smc-analysis.md s2):
+neither fails a design.
 
 The checks are those of the adaptive finite-time sliding-mode designs (files without a
 ``[meta] kind``, such as ``wang2013``). A design file of another kind (``kind = "lqr"``,

@@ -45,11 +45,15 @@ from fahvctl.model.parameters import (  # noqa: E402
     VehicleParameters,
     load_parameters,
 )
-from fahvctl.model.trim import TrimPoint, trim, trim_map  # noqa: E402
 
 # Heavier entry points load on first use: python-control alone costs about 1 s to import,
-# which a fresh process running only the compiled simulator does not need.
+# which a fresh process running only the compiled simulator does not need; the trim imports
+# scipy.optimize and numba (about 0.5 s), which ``fahvctl --help`` does not need.
+# tests/test_startup.py holds which heavy modules each path imports.
 _LAZY = {
+    "TrimPoint": "fahvctl.model.trim",
+    "trim": "fahvctl.model.trim",
+    "trim_map": "fahvctl.model.trim",
     "plant_system": "fahvctl.model.plant",
     "linearize": "fahvctl.model.linearize",
     "simulate": "fahvctl.sim.engine",
@@ -67,9 +71,6 @@ __all__ = [
     "ParameterError",
     "VehicleParameters",
     "load_parameters",
-    "TrimPoint",
-    "trim",
-    "trim_map",
     *_LAZY,
     *_LAZY_MODULES,
 ]

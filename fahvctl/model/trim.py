@@ -121,7 +121,7 @@ class TrimPoint:
 
     def outputs(self) -> np.ndarray:
         """Plant outputs at trim (:data:`fahvctl.model.physics.OUTPUT_NAMES`)."""
-        return physics.outputs(self.states, self.inputs, self.params.vector)
+        return physics.outputs(self.states, self.inputs, np.array(self.params.vector))
 
     def operating_point(self):
         """The trim as a python-control operating point (for :func:`control.linearize`)."""
@@ -222,7 +222,9 @@ def trim(
             raise InputError(f"trim: {label} must be finite, got {value!r}")
     if velocity <= 0:
         raise InputError(f"trim: velocity must be positive, got {velocity!r} ft/s")
-    vec = p.vector
+    # a writable copy: the compiled physics is then the same specialization the engine and
+    # the parameter-file check use (a read-only array would compile rhs a second time)
+    vec = np.array(p.vector)
     scale = _scales(p, velocity, altitude)
     u = np.empty(2)
 

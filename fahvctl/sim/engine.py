@@ -214,42 +214,47 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
 def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv):
     """Advance the plant ``x`` and the reference state ``w`` over ``[t, t + T]`` by
     ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 and ``wwork`` rows
-    0-4 are scratch."""
+    0-4 are scratch.
+
+    The four stages are one loop with one call of the plant: LLVM inlines the physics once
+    instead of four times, which cuts the loop's first compile (the arithmetic, and its order,
+    is that of the four stages written out)."""
     nx = x.size
     nw = w.size
-    k1 = work[1]
-    k2 = work[2]
-    k3 = work[3]
-    k4 = work[4]
     xs = work[5]
-    q1 = wwork[0]
-    q2 = wwork[1]
-    q3 = wwork[2]
-    q4 = wwork[3]
     ws = wwork[4]
     h = T / substeps
+    half = 0.5 * h
     for s in range(substeps):
         ts = t + s * h
-        physics.rhs_into(x, uapp, pp, k1)
-        ref_deriv(ts, w, rp, q1)
         for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k1[i]
+            xs[i] = x[i]
         for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q1[i]
-        physics.rhs_into(xs, uapp, pp, k2)
-        ref_deriv(ts + 0.5 * h, ws, rp, q2)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q2[i]
-        physics.rhs_into(xs, uapp, pp, k3)
-        ref_deriv(ts + 0.5 * h, ws, rp, q3)
-        for i in range(nx):
-            xs[i] = x[i] + h * k3[i]
-        for i in range(nw):
-            ws[i] = w[i] + h * q3[i]
-        physics.rhs_into(xs, uapp, pp, k4)
-        ref_deriv(ts + h, ws, rp, q4)
+            ws[i] = w[i]
+        for stage in range(4):
+            k = work[1 + stage]
+            q = wwork[stage]
+            physics.rhs_into(xs, uapp, pp, k)
+            if stage == 0:
+                ref_deriv(ts, ws, rp, q)
+            elif stage == 3:
+                ref_deriv(ts + h, ws, rp, q)
+            else:
+                ref_deriv(ts + 0.5 * h, ws, rp, q)
+            if stage < 3:
+                c = h if stage == 2 else half
+                for i in range(nx):
+                    xs[i] = x[i] + c * k[i]
+                for i in range(nw):
+                    ws[i] = w[i] + c * q[i]
+        k1 = work[1]
+        k2 = work[2]
+        k3 = work[3]
+        k4 = work[4]
+        q1 = wwork[0]
+        q2 = wwork[1]
+        q3 = wwork[2]
+        q4 = wwork[3]
         for i in range(nx):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(nw):

@@ -22,6 +22,7 @@ V and h, and :func:`constant_reference` (hold trim).
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import TYPE_CHECKING
@@ -220,8 +221,11 @@ def _prefilter_output_py(t, w, p, r):
     r[R_H_D_DDDDOT] = -w2 * r[R_H_D_DDOT] - c * r[R_H_D_DDDOT]
 
 
-_prefilter_deriv = reference_function(_prefilter_deriv_py)
-_prefilter_output = reference_function(_prefilter_output_py)
+@functools.cache
+def _prefilter_functions():
+    """The prefilter's compiled ``(deriv, output)``, compiled (or loaded from the on-disk
+    cache) on first use, so that importing this module compiles nothing."""
+    return reference_function(_prefilter_deriv_py), reference_function(_prefilter_output_py)
 
 
 def prefilter_reference(
@@ -275,8 +279,8 @@ def prefilter_reference(
     ]
     return Reference(
         name="prefilter2",
-        deriv=_prefilter_deriv,
-        output=_prefilter_output,
+        deriv=_prefilter_functions()[0],
+        output=_prefilter_functions()[1],
         params=params,
         w0=[velocity, 0.0, altitude, 0.0],
         state_names=("V_f", "V_f_dot", "h_f", "h_f_dot"),
@@ -341,8 +345,11 @@ def _smooth_output_py(t, w, p, r):
         r[4 + i] = w[5 + i]
 
 
-_smooth_deriv = reference_function(_smooth_deriv_py)
-_smooth_output = reference_function(_smooth_output_py)
+@functools.cache
+def _smooth_functions():
+    """The smoother's compiled ``(deriv, output)``, on first use (as
+    :func:`_prefilter_functions`)."""
+    return reference_function(_smooth_deriv_py), reference_function(_smooth_output_py)
 
 
 def smooth_prefilter_reference(
@@ -403,8 +410,8 @@ def smooth_prefilter_reference(
     names = tuple(f"V_f{i}" for i in range(5)) + tuple(f"h_f{i}" for i in range(5))
     return Reference(
         name="prefilter5",
-        deriv=_smooth_deriv,
-        output=_smooth_output,
+        deriv=_smooth_functions()[0],
+        output=_smooth_functions()[1],
         params=params,
         w0=[velocity, 0.0, 0.0, 0.0, 0.0, altitude, 0.0, 0.0, 0.0, 0.0],
         state_names=names,

@@ -20,7 +20,7 @@ NOTEBOOKS = [
 TIMEOUT_S = 300
 
 EXPECTED_TEXT = {
-    "notebooks/03-seed-reproduction.ipynb": ["re-simulation under a second: OK", "[holds]"],
+    "notebooks/03-seed-reproduction.ipynb": ["one re-simulation of the 200 s manoeuvre", "[holds]"],
     "notebooks/01-model-trim-linearization.ipynb": ["45 of 45 points trimmed", "UNSTABLE"],
     # the counter-example of docs/seed-errata.md s3.1 must show up as a failed monic test
     "notebooks/02-gain-selection.ipynb": ["while the monic test FAILS", "=> all checks pass"],

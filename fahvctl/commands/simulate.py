@@ -90,6 +90,13 @@ def register(sub) -> None:
         action="store_true",
         help="LQR option: schedule the elevator gain on dynamic pressure",
     )
+    p.add_argument(
+        "--sensors",
+        metavar="SET",
+        default=None,
+        help="what the controller measures: ideal, flight or a .toml file with a [sensors] "
+        "table (docs/sensors.md s1) (default: ideal, every state exactly)",
+    )
     add_controller_argument(p)
     add_model_argument(p)
     p.add_argument(
@@ -153,6 +160,11 @@ def run(args) -> int:
         from fahvctl.studies.outputs import save_target
 
         args.save = save_target(args.save)  # checked before any work
+    sensors = None
+    if args.sensors is not None:
+        from fahvctl.sim.sensors import load_sensors
+
+        sensors = load_sensors(args.sensors)
     params = model_from_args(args)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     outside = checks.condition_outside_limits(tp)
@@ -179,6 +191,7 @@ def run(args) -> int:
         substeps=args.substeps,
         record_every=args.record_every,
         actuator=act,
+        sensors=sensors,
     )
     if args.save:
         args.save.parent.mkdir(parents=True, exist_ok=True)

@@ -6,8 +6,10 @@ A controller is one *update* function, its flat parameter vector and its initial
 
 - ``t`` time [s];
 - ``x`` the controller state (read it, do not write it);
-- ``y`` the measured plant state, 13 entries in :data:`fahvctl.model.physics.STATE_NAMES`
+- ``y`` the *measurement* of the plant state written by the engine's sensor block
+  (:mod:`fahvctl.sim.sensors`), 13 entries in :data:`fahvctl.model.physics.STATE_NAMES`
   order and units (index it with :mod:`fahvctl.model.signals`: ``y[X_V]``, ``y[X_H]``);
+  a state the sensors do not measure is NaN;
 - ``r`` the reference, 9 entries of :data:`~fahvctl.sim.signals.REFERENCE_NAMES`
   (``r[R_V_D]``, ``r[R_H_D]``, ...);
 - ``params`` the controller's parameter vector;
@@ -19,6 +21,13 @@ Every array is a contiguous ``float64`` vector; the engine allocates ``dx`` and 
 run, with ``len(x0)`` and ``2 + len(diagnostic_names)`` entries, and calls ``update`` once per
 sample. It then advances the state by forward Euler, ``x[k+1] = x[k] + T dx`` (the digital
 implementation), and holds the commands over the sample.
+
+**The controller sees only what the sensors give it.** The engine never hands the true plant
+state to a controller: ``y`` is the sensor block's output (delayed, sampled and held, biased,
+noisy, quantized per signal), and an unmeasured state is NaN, so using it makes the command
+non-finite and stops the run. With the default :func:`fahvctl.sim.sensors.ideal_sensors`,
+``y`` is an exact copy of the state. A controller that needs a derivative or an unmeasured
+state must estimate it inside its own state (:mod:`fahvctl.sim.estimators`).
 
 The names follow python-control where the concepts match: :func:`controller_system` gives the
 same controller as a :func:`control.nlsys` whose ``updfcn`` is ``dx`` and whose ``outfcn`` is

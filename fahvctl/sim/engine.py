@@ -2,8 +2,11 @@
 
 At each sample instant ``t_k = t0 + k T`` the engine
 
+0. measures the plant through the sensor block, ``sense(k, x_k, table, memory, y_k)``
+   (:mod:`fahvctl.sim.sensors`: delay, sample-and-hold, bias, noise, quantization; NaN for
+   an unmeasured state); the controller sees ``y_k``, never ``x_k``;
 1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``, into a buffer the engine owns;
-2. calls the controller once, ``update(t_k, z_k, x_k, r_k, params, dz, out)``, into buffers
+2. calls the controller once, ``update(t_k, z_k, y_k, r_k, params, dz, out)``, into buffers
    the engine owns; ``u_cmd = out[:2]``;
 3. applies the actuator and fault block to the held command, ``u_applied``
    (:func:`fahvctl.sim.actuators.actuate`), checks for divergence, updates the extremes and
@@ -52,6 +55,7 @@ from fahvctl.model import signals as model_signals
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
 from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
+from fahvctl.sim import sensors as _sensors_module
 from fahvctl.sim import signals as sim_signals
 from fahvctl.sim.actuators import (
     N_MEMORY,
@@ -65,6 +69,7 @@ from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
+from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -374,6 +379,8 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     _MAT,  # recorded diagnostics
     _VEC,  # actuator statistics (out)
     _VEC,  # extremes over every sample (out)
+    _MAT,  # sensor table (fahvctl.sim.sensors.Sensors.table)
+    _MAT,  # sensor state: held values and delay line (fahvctl.sim.sensors.memory_shape)
 )
 
 
@@ -404,6 +411,8 @@ def _loop_py(
     diag_rec,
     act_stats,
     extremes,
+    sensor_table,
+    sensor_memory,
 ):
     """Run the closed loop; returns ``(status, n_recorded, k_stop)``."""
     x = x0.copy()
@@ -424,6 +433,7 @@ def _loop_py(
     buapp, bmem, bwork, bwwork = borrow(uapp), borrow(memory), borrow(work), borrow(wwork)
     br, bcount, bpp, bcp, brp = borrow(r), borrow(counters), borrow(pp), borrow(cp), borrow(rp)
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
+    bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -431,8 +441,7 @@ def _loop_py(
     k = 0
     while True:
         t = t0 + k * T
-        for i in range(bx.size):
-            by[i] = bx[i]
+        sense(k, bx, bstab, bsmem, by)  # the controller sees only the sensors' y
         ref_output(t, bw, brp, br)
         ctrl_update(t, bz, by, br, bcp, bdz, bout)
         stop = _after_update(
@@ -507,6 +516,7 @@ _CACHE_DEPENDENCIES = (
     physics.__file__,
     layout.__file__,
     _actuators_module.__file__,
+    _sensors_module.__file__,
     _iolin_generated.__file__,
     model_signals.__file__,
     sim_signals.__file__,
@@ -590,6 +600,7 @@ def simulate(
     record_every: int = 10,
     t0: float = 0.0,
     throw: bool = False,
+    sensors: Sensors | None = None,
 ) -> SimulationResult:
     """Simulate the sampled-data closed loop (plant, reference, controller, actuator).
 
@@ -623,6 +634,10 @@ def simulate(
     throw : bool, optional
         Raise :class:`RuntimeError` when the run diverges instead of returning the failed
         result.
+    sensors : Sensors, optional
+        The sensor block that writes the controller's ``y``
+        (:mod:`fahvctl.sim.sensors`); default :func:`~fahvctl.sim.sensors.ideal_sensors`
+        (every state measured exactly: ``y`` is a copy of ``x``).
 
     Returns
     -------
@@ -663,6 +678,12 @@ def simulate(
         )
     if actuator is None:
         actuator = healthy_actuator(p)
+    if sensors is None:
+        sensors = ideal_sensors()
+    if not isinstance(sensors, Sensors):
+        raise TypeError("sensors must be a fahvctl.sim.sensors.Sensors")
+    sensor_table = sensors.table(float(sample_time))
+    sensor_memory = np.zeros(memory_shape(sensor_table))
     nz = controller.nstates
     nw = reference.w0.size
     nd = len(controller.diagnostic_names)
@@ -711,6 +732,8 @@ def simulate(
         d_rec,
         stats,
         extremes,
+        sensor_table,
+        sensor_memory,
     )
     status, n, k_stop = int(status), int(n), int(k_stop)
     wall = _time.perf_counter() - started
@@ -722,6 +745,7 @@ def simulate(
         "controller": {"name": controller.name, **dict(controller.provenance)},
         "reference": {"name": reference.name, **dict(reference.provenance)},
         "actuator": actuator.as_dict(),
+        "sensors": sensors.as_dict(),
         "x0": x0.tolist(),
         "t0": float(t0),
         "t_final": float(t_final),

@@ -369,6 +369,7 @@ def run_comparison(
                         sample_time=sample_time,
                         record_every=record_every,
                         actuator=s.actuator(truth),
+                        sensors=s.sensors,
                     )
                 except Exception as exc:  # noqa: BLE001 - reported, the study carries on
                     design_error = f"run raised {type(exc).__name__}: {exc}"

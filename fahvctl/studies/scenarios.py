@@ -14,7 +14,9 @@ an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an o
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
 ``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
 :class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
-``_FAULT_REQUIRED``). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+``_FAULT_REQUIRED``), and an optional ``[sensors]`` table (what the controllers measure:
+:func:`fahvctl.sim.sensors.sensors_from_toml`; absent, every state is measured exactly). Files
+are read through :mod:`fahvctl.tomlfiles` (the one TOML
 path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
 file, the key and the allowed range.
 """
@@ -36,6 +38,7 @@ from fahvctl.sim.actuators import (
     healthy_actuator,
 )
 from fahvctl.sim.references import Reference, prefilter_reference, smooth_prefilter_reference
+from fahvctl.sim.sensors import Sensors, sensors_from_toml
 from fahvctl.tomlfiles import TomlError, TomlFile, read_toml, suggest
 
 __all__ = [
@@ -96,6 +99,9 @@ class Scenario:
         Signed percent change of each truth-model coefficient.
     faults : tuple of (str, Fault)
         ``(channel, fault)`` pairs.
+    sensors : Sensors or None
+        What the controllers measure (None: every state exactly,
+        :func:`fahvctl.sim.sensors.ideal_sensors`).
     origin, sha256 : str
         File read and its digest.
     """
@@ -115,6 +121,7 @@ class Scenario:
     record_every: int = 10
     uncertainty: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     faults: tuple = ()
+    sensors: Sensors | None = None
     origin: str = ""
     sha256: str = ""
 
@@ -203,6 +210,7 @@ class Scenario:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["uncertainty"] = dict(self.uncertainty)
         d["faults"] = [{"channel": c, **f.as_dict()} for c, f in self.faults]
+        d["sensors"] = None if self.sensors is None else self.sensors.as_dict()
         return d
 
 
@@ -301,7 +309,7 @@ def load_scenario(source: str | Path) -> Scenario:
             )
     doc = read_toml(path, what="scenario", error_type=ScenarioError)
     data = doc.data
-    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults"))
+    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults", "sensors"))
     meta = doc.section("meta", required=False)
     doc.string("meta", "name")
     doc.section("maneuver")
@@ -377,6 +385,12 @@ def load_scenario(source: str | Path) -> Scenario:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:
             raise doc.error(where, str(exc)) from None
+    if doc.has("sensors"):
+        values["sensors"] = sensors_from_toml(doc)
+        try:
+            values["sensors"].table(values.get("sample_time", _DEFAULT_SAMPLE_TIME))
+        except ValueError as exc:
+            raise doc.error("sensors", str(exc)) from None
     try:
         base = load_parameters(values["model"])
     except InputError as exc:

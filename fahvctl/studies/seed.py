@@ -249,6 +249,7 @@ def run_case(case: StudyCase) -> CaseResult:
         t_final=scenario.t_final,
         sample_time=scenario.sample_time,
         actuator=scenario.actuator(params),
+        sensors=scenario.sensors,
         record_every=scenario.record_every,
     )
     wall = time.perf_counter() - t0

@@ -98,13 +98,31 @@ BUILTIN: Mapping[str, DesignEntry] = MappingProxyType(
                 "afts-smc",
                 "fahvctl.designs.smc:create",
                 "the seed's adaptive finite-time SMC, the paper's law; options chain_offset, "
-                "s_regularization, adapt, robust",
+                "s_regularization, adapt, robust, derivatives",
                 "wang2013",
             ),
             _entry(
                 "afts-smc-trim",
                 "fahvctl.designs.smc:create_trim_calibrated",
                 "the seed's SMC with the trim calibration of its derivative chain",
+                "wang2013",
+            ),
+            _entry(
+                "afts-smc-diff",
+                "fahvctl.designs.smc_measured:create_differentiator",
+                "the seed's SMC on derivatives from Levant's differentiator on measured V, h",
+                "wang2013",
+            ),
+            _entry(
+                "afts-smc-hgo",
+                "fahvctl.designs.smc_measured:create_hgo",
+                "the seed's SMC on derivatives from a high-gain observer on measured V, h",
+                "wang2013",
+            ),
+            _entry(
+                "afts-smc-eso",
+                "fahvctl.designs.smc_measured:create_eso",
+                "the seed's SMC on an extended-state observer (derivatives and Delta F)",
                 "wang2013",
             ),
             _entry(

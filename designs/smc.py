@@ -210,6 +210,8 @@ def create(
     robust: bool = True,
     det_floor: float = DEFAULT_DET_FLOOR,
     name: str | None = None,
+    derivatives: str = "paper",
+    sample_time: float = 1e-3,
 ) -> Controller:
     """Registry factory (``"afts-smc"``): :func:`smc_controller` at ``trim_point``.
 
@@ -221,11 +223,36 @@ def create(
         Design file (default ``"wang2013"``).
     chain_offset, s_regularization, adapt, robust, det_floor, name
         See :func:`smc_controller`.
+    derivatives : {"paper", "calibrated", "differentiator", "hgo", "eso"}, optional
+        Where the law's V', V'', h', h'', h''' come from: the design model's chain
+        (``"paper"``, the default), the trim-calibrated chain (``"calibrated"``, the same as
+        ``chain_offset="trim"``), or an estimator on the measured V and h
+        (:func:`fahvctl.designs.smc_measured.measured_controller`, docs/sensors.md s4).
+    sample_time : float, optional
+        Controller period [s] the estimators are built for (estimators only).
 
     Returns
     -------
     Controller
     """
+    if derivatives not in ("paper", "calibrated"):
+        from fahvctl.designs.smc_measured import measured_controller
+
+        if chain_offset != "none":
+            raise ValueError("chain_offset applies to the model chain, not to an estimator")
+        return measured_controller(
+            "wang2013" if design is None else design,
+            trim_point,
+            derivatives=derivatives,
+            sample_time=sample_time,
+            s_regularization=s_regularization,
+            adapt=adapt,
+            robust=robust,
+            det_floor=det_floor,
+            name=name,
+        )
+    if derivatives == "calibrated":
+        chain_offset = "trim"
     return smc_controller(
         "wang2013" if design is None else design,
         trim_point,

@@ -76,6 +76,7 @@ __all__ = [
     "P_VEHICLE",
     "sig",
     "smc_evaluate",
+    "smc_from_chain",
 ]
 
 STATE_NAMES = ("z_V", "z_h", "theta_hat", "v_hat")
@@ -164,6 +165,19 @@ def smc_evaluate(z, y, r, p, dz, out):
         # Not a flight state (python-control evaluates outputs at all-zero inputs while it
         # resolves an interconnection): keep every output finite; B = 0 holds the trim.
         chain[:] = 0.0
+    smc_from_chain(z, y, r, p, chain, dz, out)
+
+
+@njit(**_JIT)
+def smc_from_chain(z, y, r, p, chain, dz, out):
+    """The law given its derivative chain: what :func:`smc_evaluate` does after evaluating
+    the design model's chain at ``y``.
+
+    ``chain`` (:data:`~fahvctl.model.signals.N_CHAIN` entries) supplies V', V'', h', h'',
+    h''' and f, B; a controller on measured signals (:mod:`fahvctl.designs.smc_measured`)
+    overwrites the derivatives with its estimates, and adds an estimated disturbance to f,
+    before calling this. Only ``z[:4]`` and ``dz[:4]`` are used.
+    """
     # Tracking errors and their derivatives from the model's derivative chain.
     eV0 = y[X_V] - r[R_V_D]
     eV1 = chain[C_V_DOT] - p[P_OFFSET] - r[R_V_D_DOT]

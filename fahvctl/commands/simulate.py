@@ -172,6 +172,8 @@ def run(args) -> int:
         print(f"fahvctl simulate: {outside or tp.message}", file=sys.stderr)
         return 1
     options = {"schedule_dynamic_pressure": True} if args.schedule_qbar else {}
+    if _takes_sample_time(args.controller):  # discrete estimators are built for one T
+        options["sample_time"] = args.sample_time
     ctrl = create(args.controller, tp, design=args.design, **options)
     ref = prefilter_reference(
         tp.velocity, tp.altitude, delta_velocity=args.dv, delta_altitude=args.dh
@@ -206,3 +208,15 @@ def run(args) -> int:
         print(f"fahvctl simulate: {res.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _takes_sample_time(controller: str) -> bool:
+    """True when the controller's factory has a ``sample_time`` option."""
+    import inspect
+
+    from fahvctl.designs.registry import resolve
+
+    try:
+        return "sample_time" in inspect.signature(resolve(controller).factory()).parameters
+    except Exception:  # noqa: BLE001 - create() reports a bad name itself
+        return False

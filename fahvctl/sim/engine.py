@@ -678,6 +678,12 @@ def simulate(
         )
     if actuator is None:
         actuator = healthy_actuator(p)
+    built_for = controller.provenance.get("sample_time")
+    if built_for is not None and abs(float(built_for) - sample_time) > 1e-12 * sample_time:
+        raise ValueError(
+            f"controller {controller.name!r} was built for sample_time = {built_for:g} s "
+            f"(its discrete estimators), not {sample_time:g} s"
+        )
     if sensors is None:
         sensors = ideal_sensors()
     if not isinstance(sensors, Sensors):

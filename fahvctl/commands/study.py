@@ -38,6 +38,15 @@ def register(sub) -> None:
         action="store_true",
         help="skip the s/||s|| regularization sweep (default: run it)",
     )
+    s.add_argument(
+        "--no-measured",
+        action="store_true",
+        help="skip the cases on estimated derivatives and their noise sweep (default: run "
+        "them, docs/sensors.md s4)",
+    )
+    from fahvctl.commands import study_measured
+
+    study_measured.add_noise_argument(s)
     s.set_defaults(func=run_seed)
 
     t = studies.add_parser(
@@ -57,6 +66,7 @@ def register(sub) -> None:
         "(default: paper,calibrated)",
     )
     t.set_defaults(func=run_sample_time)
+    study_measured.register(studies)
 
 
 def _common(p, sample_time: bool = True) -> None:
@@ -190,6 +200,11 @@ def run_seed(args) -> int:
             cli_options(args),
             notes=notes,
         )
+        if not args.no_measured:  # the law on estimated derivatives (docs/sensors.md s4)
+            from fahvctl.commands.study_measured import noise_scales
+            from fahvctl.studies.measured import run_and_write
+
+            run_and_write(tmp, results[0], noise_scales=noise_scales(args))
     _summary(doc, args.out, time.perf_counter() - t0)
     return 0
 

@@ -16,6 +16,7 @@ NOTEBOOKS = [
     "notebooks/03-seed-reproduction.ipynb",
     "notebooks/04-comparative-study.ipynb",
     "notebooks/05-write-a-controller.ipynb",
+    "notebooks/06-measured-feedback.ipynb",
 ]
 TIMEOUT_S = 300
 
@@ -31,6 +32,7 @@ EXPECTED_TEXT = {
     ],
 }
 """Optional strings the executed notebook's text output must contain."""
+EXPECTED_TEXT["notebooks/06-measured-feedback.ipynb"] = ["explorer done"]
 
 
 def execute_notebook(path: Path, timeout: int = TIMEOUT_S):

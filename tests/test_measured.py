@@ -57,7 +57,7 @@ def test_measured_cases_use_the_estimators():
 
 def test_study_measured_short(tmp_path):
     out = tmp_path / "m"
-    args = ["study", "measured", "--out", str(out), "--t-final", "20", "--noise-scales", "0.01"]
+    args = ["study", "measured", "--out", str(out), "--t-final", "5", "--noise-scales", "0.01"]
     assert main(args) == 0
     doc = json.loads((out / "measured.json").read_text())
     assert [r["derivatives"] for r in doc["cases"]] == ["paper", "differentiator", "eso"]

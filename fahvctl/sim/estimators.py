@@ -255,7 +255,7 @@ def run_on_signal(
     >>> import numpy as np
     >>> t = np.arange(0, 5, 1e-3)
     >>> z = run_on_signal("differentiator", np.sin(t), 1e-3, order=2, L=2.0)
-    >>> abs(z[-1, 1] - np.cos(t[-1])) < 1e-2
+    >>> bool(abs(z[-1, 1] - np.cos(t[-1])) < 1e-2)
     True
     """
     if kind not in KINDS:

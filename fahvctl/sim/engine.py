@@ -69,7 +69,7 @@ from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
-from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
+from fahvctl.sim.sensors import COL_ALL_EXACT, Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -434,6 +434,7 @@ def _loop_py(
     br, bcount, bpp, bcp, brp = borrow(r), borrow(counters), borrow(pp), borrow(cp), borrow(rp)
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
     bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
+    ideal = sensor_table[0, COL_ALL_EXACT] != 0.0
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -441,7 +442,12 @@ def _loop_py(
     k = 0
     while True:
         t = t0 + k * T
-        sense(k, bx, bstab, bsmem, by)  # the controller sees only the sensors' y
+        # the controller sees only the sensors' y (ideal sensors: an exact copy of x)
+        if ideal:
+            for i in range(bx.size):
+                by[i] = bx[i]
+        else:
+            sense(k, bx, bstab, bsmem, by)
         ref_output(t, bw, brp, br)
         ctrl_update(t, bz, by, br, bcp, bdz, bout)
         stop = _after_update(

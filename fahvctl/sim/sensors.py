@@ -67,7 +67,8 @@ COL_DELAY = 4  # delay [controller samples]
 COL_EVERY = 5  # a new value every this many controller samples (sample-and-hold)
 COL_SEED = 6  # the run's noise seed (the same on every row)
 COL_EXACT = 7  # 1.0 when the channel is an exact copy (no delay, hold, noise, bias, quantum)
-N_COLUMNS = 8
+COL_ALL_EXACT = 8  # 1.0 on every row when every channel is exact (the ideal set's fast path)
+N_COLUMNS = 9
 
 MEASURABLE = physics.STATE_NAMES
 """Names a ``[sensors]`` table may list: the 13 plant states."""
@@ -142,6 +143,10 @@ def sense(k, x, table, memory, y):
     y : ndarray, shape (13,)
         Destination.
     """
+    if table[0, COL_ALL_EXACT] != 0.0:  # ideal sensors: a plain copy (a branch-free loop)
+        for i in range(x.size):
+            y[i] = x[i]
+        return
     depth = memory.shape[1] - 1
     slot = k % depth
     for i in range(x.size):
@@ -339,6 +344,7 @@ class Sensors:
             tab[i, COL_DELAY] = channel.delay
             tab[i, COL_EVERY] = channel.every(sample_time)
             tab[i, COL_EXACT] = 1.0 if channel.exact else 0.0
+        tab[:, COL_ALL_EXACT] = 1.0 if self.ideal else 0.0
         return np.ascontiguousarray(tab)
 
     def as_dict(self) -> dict:

@@ -262,3 +262,16 @@ def test_load_sensors_names(tmp_path):
     path = tmp_path / "x.toml"
     path.write_text("[sensors]\n[sensors.V]\nnoise_std = 1.0\n")
     assert S.load_sensors(str(path)).measured == ("V",)
+
+
+def test_simulate_cli_sensors(tmp_path):
+    from fahvctl.cli import main
+
+    assert main(["simulate", "--sensors", "flihgt", "--t-final", "0.01"]) == 2
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[sensors]\n[sensors.V]\nrate = -1.0\n")
+    assert main(["simulate", "--sensors", str(bad), "--t-final", "0.01"]) == 2
+    # the LQR feeds back the elastic states, which the flight sensors do not measure: exit 1
+    assert main(["simulate", "--sensors", "flight", "--t-final", "0.01"]) == 1
+    assert main(["simulate", "--controller", "afts-smc-eso", "--sensors", "ideal",
+                 "--velocity", "7710", "--t-final", "0.05"]) == 0  # fmt: skip

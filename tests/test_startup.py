@@ -100,9 +100,11 @@ def test_cli_imports_only_the_command_it_runs(argv):
     assert found["extra"] == 0
     assert found["heavy"] == []
     expected = [] if argv[0].startswith("-") else [f"fahvctl.commands.{argv[0]}"]
-    # command modules may import the shared helpers, never another command
+    # command modules may import the shared helpers and their own parts (a command CMD
+    # split over fahvctl.commands.CMD_<part> modules), never another command
     helpers = {"fahvctl.commands.checks", "fahvctl.commands.common"}
-    assert [m for m in found["commands"] if m not in helpers] == expected
+    own = tuple(f"{e}_" for e in expected)
+    assert [m for m in found["commands"] if m not in helpers and not m.startswith(own)] == expected
 
 
 def _help(parser, argv) -> str:

@@ -296,6 +296,23 @@ def test_history_is_kept_for_the_worst_run(tmp_path):
     assert (tmp_path / "histories" / f"run_{worst}.npz").is_file()
 
 
+def test_sensor_noise_is_seeded_per_run_and_scaled():
+    text = _text(
+        '[[dispersion]]\nname = "sensors.noise_scale"\ndistribution = "uniform"\n'
+        "low = 0.0\nhigh = 2.0\n",
+        runs=2,
+        controllers='["afts-smc"]',  # the seed's law flies on the flight sensors' outputs
+    ).replace('"seed-fault"', '"seed-fault-measured"')
+    spec = parse_spec_text(text)
+    a, b = (run_one(spec, i).record for i in (0, 1))
+    assert a.status == b.status == "ok"
+    assert a.seed != b.seed  # each run its own noise realisation
+    assert a.metrics["V_tracking.ISE"] != b.metrics["V_tracking.ISE"]
+    assert run_one(spec, 0).record.result_key() == a.result_key()  # noise is reproducible
+    with pytest.raises(SpecError, match="no \\[sensors\\] table"):
+        parse_spec_text(text.replace('"seed-fault-measured"', '"seed-fault"'), "bad.toml")
+
+
 def test_run_one_is_independent_of_the_process_cache():
     spec = _spec(runs=2)
     first = run_one(spec, 1).record.result_key()

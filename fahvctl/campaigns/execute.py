@@ -12,8 +12,10 @@ A run:
    condition shares it);
 3. the truth vehicle: the scenario's truth model with the coefficient dispersions applied,
    trimmed at the flight condition; the initial offsets are added to that trim;
-4. the scenario's manoeuvre (moved to the run's condition) and faults (the first fault's
-   fields replaced by the fault dispersions);
+4. the scenario's manoeuvre (moved to the run's condition), faults (the first fault's
+   fields replaced by the fault dispersions) and sensors (when the scenario has a
+   ``[sensors]`` table: the run's own noise seed, :func:`~fahvctl.campaigns.sampling.run_seed`,
+   and every noise standard deviation scaled by ``sensors.noise_scale`` when dispersed);
 5. :func:`fahvctl.sim.engine.simulate`, then every metric of
    :func:`fahvctl.sim.metrics.summarize` flattened to ``"V_tracking.max_abs_error"``-style
    names, plus the engine's extremes (``extreme.<name>``).
@@ -115,6 +117,18 @@ def _scenario_for(spec: CampaignSpec, inputs: dict, condition: dict):
     return dataclasses.replace(scen, faults=((channel, new), *base.faults[1:]))
 
 
+def _sensors_for(spec: CampaignSpec, scen, inputs: dict, seed: int):
+    """The scenario's sensors with the run's own noise seed (and noise scale), or None."""
+    sensors = getattr(scen, "sensors", None)
+    if sensors is None:
+        return None
+    sensors = sensors.with_seed(seed)
+    for d in spec.dispersions:
+        if d.target == "sensors":
+            sensors = sensors.scaled(d.apply(1.0, inputs[d.name]))
+    return sensors
+
+
 def run_one(spec: CampaignSpec, run_id: int, *, keep_result: bool = False) -> RunOutcome:
     """Run one run of a campaign (never raises for a failed run: its record says why)."""
     from fahvctl.model.trim import trim
@@ -176,6 +190,7 @@ def run_one(spec: CampaignSpec, run_id: int, *, keep_result: bool = False) -> Ru
             sample_time=scen.sample_time,
             record_every=scen.record_every,
             actuator=scen.actuator(truth),
+            sensors=_sensors_for(spec, scen, inputs, base["seed"]),
         )
         horizon = scen.t_final
         t_fault = scen.t_fault if scen.t_fault is not None and scen.t_fault < horizon else None

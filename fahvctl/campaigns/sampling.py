@@ -15,7 +15,7 @@ values through each distribution's ``ppf`` (:meth:`fahvctl.campaigns.spec.Disper
 
 The design matrix is computed once per spec (cached), so which runs are done, in what order,
 by which process, never changes a run's inputs. Each run also gets its own integer seed
-(:func:`run_seed`) for anything random inside a run (sensor noise, when it lands).
+(:func:`run_seed`) for anything random inside a run (the noise of the scenario's sensors).
 """
 
 from __future__ import annotations
@@ -67,9 +67,10 @@ def unit_point(spec, sample: int) -> np.ndarray:
 
 
 def run_seed(spec, run_id: int) -> int:
-    """The run's own seed (a 63-bit integer from ``SeedSequence([seed, salt, run_id])``)."""
+    """The run's own seed: a 53-bit integer from ``SeedSequence([seed, salt, run_id])`` (the
+    range a sensor block's noise seed takes, :class:`fahvctl.sim.sensors.Sensors`)."""
     state = np.random.SeedSequence([spec.seed, _SALT, int(run_id)]).generate_state(2, np.uint32)
-    return int((int(state[0]) << 31) ^ int(state[1]))
+    return ((int(state[0]) << 32) | int(state[1])) & ((1 << 53) - 1)
 
 
 def run_inputs(spec, run_id: int) -> tuple[dict, dict]:

@@ -48,7 +48,10 @@ Dispersion names:
   ``values = [...]``);
 - ``initial.<state>``: an offset added to the trimmed initial state (``V_ft_s``, ``h_ft``,
   ``gamma_rad``, ``alpha_rad``, ``Q_rad_s``, ``eta1``, ``eta2``, ``eta3``; mode
-  ``"absolute"``).
+  ``"absolute"``);
+- ``sensors.noise_scale``: a factor on every noise standard deviation of the base
+  scenario's ``[sensors]`` (refused when it has none; in ``[0, 100]``). Whatever is
+  dispersed, a scenario with sensors gets each run's own noise seed.
 
 Distributions (each a frozen :mod:`scipy.stats` distribution): ``uniform`` (low, high),
 ``normal`` (mean, std), ``truncnorm`` (mean, std, low, high), ``triang`` (low, mode, high),
@@ -521,7 +524,7 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
         raise doc.error("dispersion", "expected [[dispersion]] entries")
     coefficient_names = [k for k, c in truth.coefficients.items() if c.section != "limits"]
     names_hint = [*coefficient_names, *(f"fault.{f}" for f in (*FAULT_FIELDS, *FAULT_CHOICES))]
-    names_hint += [f"initial.{s}" for s in INITIAL_STATES]
+    names_hint += [f"initial.{s}" for s in INITIAL_STATES] + ["sensors.noise_scale"]
     dispersions = []
     seen = set()
     base_fault = scenario.faults[0][1] if scenario.faults else None
@@ -548,6 +551,13 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
             target, fld, default_mode = "fault", dname[6:], "value"
         elif dname.startswith("initial.") and dname[8:] in INITIAL_STATES:
             target, fld, default_mode = "initial", dname[8:], "absolute"
+        elif dname == "sensors.noise_scale":
+            if getattr(scenario, "sensors", None) is None:
+                raise doc.error(
+                    f"{where}.name",
+                    "the base scenario has no [sensors] table: there is no noise to scale",
+                )
+            target, fld, default_mode = "sensors", "noise_scale", "value"
         else:
             raise doc.error(
                 f"{where}.name",
@@ -729,6 +739,11 @@ def _check_dispersion(doc, where, disp, truth, base_fault, limits, scenario) -> 
         if disp.field == "t_fault":
             high = scenario.t_final
         _check_support(doc, where, disp, float(nominal), low, high, f"fault.{disp.field}")
+        return
+    if disp.target == "sensors":
+        if disp.choices:
+            raise doc.error(f"{where}.distribution", "a noise scale needs a continuous law")
+        _check_support(doc, where, disp, 1.0, 0.0, 100.0, "sensors.noise_scale")
         return
     # initial offsets: V and h must stay where the fits are trusted; alpha within its limits
     if disp.choices:

@@ -54,6 +54,7 @@ _LAZY = {
     "linearize": "fahvctl.model.linearize",
     "simulate": "fahvctl.sim.engine",
     "simulate_many": "fahvctl.sim.engine",
+    "simulate_batch": "fahvctl.sim.batch",
     "SimulationResult": "fahvctl.sim.results",
     "load_scenario": "fahvctl.studies.scenarios",
 }

@@ -14,9 +14,11 @@ At each sample instant ``t_k = t0 + k T`` the engine
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
    ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
 
-Steps 3 to 5 are one compiled function, ``_after_update`` (its pieces ``_check_sample``,
-``_update_extremes``, ``_record_sample`` and ``_rk4_plant_and_reference``). The compiled loop
-is one numba function compiled with an explicit signature and the on-disk cache, with
+Steps 3 to 5 are one compiled function, ``_after_update``: ``_output_sample`` (step 3:
+``actuate``, ``_check_sample``, ``_update_extremes``, ``_record_sample``) then
+``_advance_sample`` (steps 4 and 5, ``_rk4_plant_and_reference``); the batch path
+(:mod:`fahvctl.sim.batch`) calls the two halves itself and folds its metrics in between. The
+compiled loop is one numba function compiled with an explicit signature and the on-disk cache, with
 ``_after_update`` inlined; the controller and reference functions enter it as first-class
 function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller
 does not recompile the engine. A plain-Python controller runs in the same loop at Python
@@ -284,6 +286,60 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
 )
 
 
+@njit(**_INLINE)
+def _output_sample(
+    k,
+    n_samples,
+    t,
+    T,
+    record_every,
+    x,
+    z,
+    w,
+    r,
+    out,
+    uapp,
+    memory,
+    work,
+    pp,
+    act_table,
+    record,
+    act_stats,
+    extremes,
+    counters,
+):
+    """Step 3 of a sample: actuator and faults (into ``uapp``), checks, extremes, record.
+
+    ``counters`` holds ``[status, n_recorded]`` and is updated in place. Returns True when
+    the run stops at this sample. The batch path (:mod:`fahvctl.sim.batch`) folds its
+    per-run metrics between this and :func:`_advance_sample`.
+    """
+    ucmd = work[0]
+    ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
+    ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
+    actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+    apply_virtual_fault(act_table, t, x, pp, uapp)
+    status = _check_sample(x, z, out, r, pp)
+    _update_extremes(k, x, r, out, extremes)
+    stop = status != STATUS_OK or k == n_samples
+    n_rec = int(counters[1])
+    if k % record_every == 0 or stop:
+        _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record)
+        n_rec += 1
+    counters[0] = status
+    counters[1] = n_rec
+    return stop
+
+
+@njit(**_INLINE)
+def _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp):
+    """Steps 4 and 5 of a sample: the controller's forward-Euler step, then the plant and
+    reference RK4 substeps with ``uapp`` held."""
+    for i in range(z.size):
+        z[i] += T * dz[i]
+    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv)
+
+
 # Inlined into the compiled loop (numba IR inlining, so the per-sample code is one function);
 # compiled on its own, for _AFTER_UPDATE_SIGNATURE, only when the Python-level loop first
 # needs it (_python_loop), which keeps that compile out of a compiled controller's cold start.
@@ -314,36 +370,20 @@ def _after_update(
     extremes,
     counters,
 ):
-    """Everything of one sample after the controller's update: actuator, checks, record,
-    controller Euler step, plant and reference RK4 substeps.
+    """Everything of one sample after the controller's update: actuator, checks, record
+    (:func:`_output_sample`), controller Euler step, plant and reference RK4 substeps
+    (:func:`_advance_sample`).
 
     ``counters`` holds ``[status, n_recorded]`` and is updated in place. Returns True when
     the run stops at this sample. Shared by the compiled loop and the Python-level loop, so
     both run the same arithmetic.
     """
-    nz = z.size
-    ucmd = work[0]
-    ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
-    ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
-    actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
-    apply_virtual_fault(act_table, t, x, pp, uapp)
-    status = _check_sample(x, z, out, r, pp)
-    _update_extremes(k, x, r, out, extremes)
-    stop = status != STATUS_OK or k == n_samples
-    # --- record --------------------------------------------------------------------------
-    n_rec = int(counters[1])
-    if k % record_every == 0 or stop:
-        _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record)
-        n_rec += 1
-    counters[0] = status
-    counters[1] = n_rec
-    if stop:
+    if _output_sample(
+        k, n_samples, t, T, record_every, x, z, w, r, out, uapp, memory, work, pp, act_table,
+        record, act_stats, extremes, counters,
+    ):  # fmt: skip
         return True
-    # --- controller update: forward Euler --------------------------------------------------
-    for i in range(nz):
-        z[i] += T * dz[i]
-    # --- plant and reference: RK4 substeps, input held --------------------------------------
-    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv)
+    _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp)
     return False
 
 

@@ -19,7 +19,7 @@ would make with that configuration (the same compiled per-sample pieces of
 
 Sensor noise has a slot (:attr:`Variant.noise_seed`) but no effect yet: the engine hands the
 controller the exact plant state (the copy at the measurement seam below) until its sensor
-block exists.
+block exists. docs/contract.md s8 describes the path for users.
 """
 
 from __future__ import annotations

@@ -342,7 +342,11 @@ def _chunk_py(
     )  # fmt: skip
     bx, bz, bw, by, bdz, bout = borrow(x), borrow(z), borrow(w), borrow(y), borrow(dz), borrow(out)
     buapp, bmem, bwork, bwwork = borrow(uapp), borrow(memory), borrow(work), borrow(wwork)
+    run_stats = np.empty(stats.shape[1])
+    run_ext = np.empty(extremes.shape[1])
+    run_acc = np.empty(accs.shape[1])
     br, bcount, bcp = borrow(r), borrow(counters), borrow(cp)
+    bstats, bext, bacc = borrow(run_stats), borrow(run_ext), borrow(run_acc)
     ht, hx, hz, hw, hr, hucmd, huapp, hdiag = histories
     for run in range(i0, i1):
         # the same initial buffers as simulate's loop: the states copied, the rest zero
@@ -357,7 +361,11 @@ def _chunk_py(
         memory[:, :] = 0.0
         counters[:] = 0
         bpp, brp, btab = borrow(pps[run]), borrow(rps[run]), borrow(act_tables[run])
-        bstats, bext, bacc = borrow(stats[run]), borrow(extremes[run]), borrow(accs[run])
+        # per-sample writes go to this thread's own buffers, copied out after the run (rows
+        # of the shared outputs are shorter than a cache line: no false sharing)
+        run_stats[:] = 0.0
+        run_ext[:] = 0.0
+        run_acc[:] = 0.0
         bset = borrow(settings[run])
         slot = slots[run]
         if slot >= 0:
@@ -391,6 +399,9 @@ def _chunk_py(
                 t, T, substeps, bx, bz, bw, bdz, buapp, bwork, bwwork, ref_deriv, bpp, brp
             )
             k += 1
+        stats[run, :] = run_stats
+        extremes[run, :] = run_ext
+        accs[run, :] = run_acc
         n_rec = counters[1]
         counts[run, 0] = counters[0]
         counts[run, 1] = n_rec
@@ -411,7 +422,8 @@ def _chunk_py(
             finals[6][run, i] = src[6][last, i]
         for i in range(n_diag):
             finals[7][run, i] = src[7][last, i]
-    keep_alive((x, z, w, y, dz, out, uapp, memory, work, wwork, r, counters))
+    keep_alive((x, z, w, y, dz, out, uapp, memory, work, wwork, r, run_stats, run_ext, run_acc))
+    keep_alive((counters,))
     keep_alive(scratch)
 
 

@@ -13,7 +13,9 @@ and the altitude step, in ``[500, 1500]`` ft (random, seed 15).
 - with ``--many``, :func:`fahvctl.simulate_many`'s thread backend on the scaling runs too (it
   keeps every run's decimated history and builds a result per run).
 
-The load average is printed beside the figures: other work on the machine slows them.
+The load average is printed beside the figures: other work on the machine slows them. The CPU
+time of the process (every thread) is printed beside the wall time: on a loaded machine it
+shows what the runs cost when they have the cores.
 
     python benchmarks/bench_batch.py [--runs 1000] [--scaling-runs 40] [--repeats 3] [--many]
 """
@@ -85,16 +87,18 @@ def main(argv=None) -> int:
     medians = {}
     finals = {}
     for workers in (1, 2):
-        times = []
+        times, cpu = [], []
         for _ in range(args.repeats):
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             res = batch(scaling, workers)
             times.append(time.perf_counter() - t0)
+            cpu.append(time.process_time() - c0)
         medians[workers] = statistics.median(times)
         finals[workers] = res.final["states"]
         print(f"  {args.scaling_runs} runs, {workers} thread(s): median {medians[workers]:.2f} s "
               f"(min {min(times):.2f}; {medians[workers] / args.scaling_runs * 1e3:.0f} ms per "
-              f"run; {args.repeats} passes; load average {load()})")  # fmt: skip
+              f"run; CPU {statistics.median(cpu) / args.scaling_runs * 1e3:.0f} ms per run; "
+              f"{args.repeats} passes; load average {load()})")  # fmt: skip
     same = np.array_equal(finals[1], finals[2])
     print(f"  2 threads against 1: {medians[1] / medians[2]:.2f}x (issue target >= 1.8x); "
           f"final states equal: {same}")  # fmt: skip
@@ -112,11 +116,13 @@ def main(argv=None) -> int:
     if args.runs:
         big = variants(tp, args.runs)
         before = load()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         res = batch(big, args.workers)
         wall = time.perf_counter() - t0
+        cpu = time.process_time() - c0
         print(f"  {args.runs} runs, {res.provenance['threads']} threads, one pass: {wall:.1f} s "
-              f"({wall / args.runs * 1e3:.1f} ms per run; {int(res.success.sum())}/{args.runs} "
+              f"({wall / args.runs * 1e3:.1f} ms per run; CPU {cpu:.1f} s over the threads, "
+              f"{cpu / args.runs * 1e3:.1f} ms per run; {int(res.success.sum())}/{args.runs} "
               f"completed; load average {before} before, {load()} after; issue target "
               "<= 40 s)")  # fmt: skip
     return 0

@@ -202,6 +202,32 @@ def test_window_metrics_equal_the_seed_sample_time_table(batch, one_by_one, tp):
     assert math.isnan(batch.metrics["V.window_rms_error"][-1])
 
 
+def test_sensor_noise_seeds_per_run_equal_simulate(tp, smc, maneuver):
+    # Oracle: simulate with the same sensor block; the batch calls the same sense() at the
+    # same seam, with each run's own table and delay line (bit for bit).
+    from fahvctl.sim.sensors import MEASURABLE, SensorChannel, Sensors
+
+    channels = {n: SensorChannel() for n in MEASURABLE}
+    channels["V"] = SensorChannel(noise_std=0.5)
+    channels["h"] = SensorChannel(noise_std=1.0)
+    noisy = Sensors(channels=channels, name="noisy-V-h")
+    delayed = Sensors(channels={**channels, "alpha": SensorChannel(delay=3)}, name="delayed")
+    variants = [{"noise_seed": 1}, {"noise_seed": 2}, {"sensors": delayed, "noise_seed": 1}, {}]
+    res = simulate_batch(
+        tp.params, smc, maneuver, variants, x0=tp, t_final=1.0, sensors=noisy,
+        max_workers=2, chunk_size=1, histories=(2,), progress=False,
+    )  # fmt: skip
+    assert res.success.all()
+    for i, config in enumerate(res.configs):
+        one = simulate(**config)
+        np.testing.assert_array_equal(res.final["states"][i], one.states[-1])
+        np.testing.assert_array_equal(res.final["diagnostics"][i], one.diagnostics[-1])
+    np.testing.assert_array_equal(res.histories[2].states, simulate(**res.configs[2]).states)
+    assert res.configs[1]["sensors"].seed == 2 and res.configs[3]["sensors"].seed == 0
+    # another seed, other noise, another trajectory
+    assert not np.array_equal(res.final["states"][0], res.final["states"][1])
+
+
 def test_threads_and_chunks_do_not_change_results(tp, smc, maneuver, batch):
     serial = simulate_batch(
         tp.params, smc, maneuver, _variants(tp), x0=tp, t_final=T_FINAL, window=WINDOW,
@@ -236,7 +262,7 @@ def test_bad_variants_are_refused_with_the_run_named(tp, smc, maneuver):
         )
 
     with pytest.raises(ValueError, match="variant 1: noise_seed"):
-        run([{}, {"noise_seed": 3}])
+        run([{}, {"noise_seed": -3}])
     with pytest.raises(ValueError, match="variant 0: x0_offset names 'speed'"):
         run([{"x0_offset": {"speed": 1.0}}])
     with pytest.raises(ValueError, match="variant 0: coefficients"):

@@ -2,10 +2,10 @@
 
 :func:`simulate_batch` runs one controller and one reference family against N *variants*: a
 variant changes any mix of the plant parameter set (or named coefficients of it), the actuator
-and fault block, the initial state (offsets from the base state) and the reference (its
-parameter vector: steps, filter constants). Each run is exactly the run :func:`fahvctl.simulate`
-would make with that configuration (the same compiled per-sample pieces of
-:mod:`fahvctl.sim.engine`, in the same order: bit for bit, tested), but
+and fault block, the initial state (offsets from the base state), the reference (its parameter
+vector: steps, filter constants) and the sensor block or its noise seed. Each run is exactly
+the run :func:`fahvctl.simulate` would make with that configuration (the same compiled
+per-sample pieces of :mod:`fahvctl.sim.engine`, in the same order: bit for bit, tested), but
 
 - the runs go in chunks to threads, each chunk one compiled call that releases the GIL, so
   the runs share the cores without processes or pickling; chunks are handed out as threads
@@ -17,9 +17,9 @@ would make with that configuration (the same compiled per-sample pieces of
   :class:`~fahvctl.sim.results.SimulationResult`;
 - a diverging run stops alone; its status, stop time and message are in the result.
 
-Sensor noise has a slot (:attr:`Variant.noise_seed`) but no effect yet: the engine hands the
-controller the exact plant state (the copy at the measurement seam below) until its sensor
-block exists. docs/contract.md s8 describes the path for users.
+The sensor block (:mod:`fahvctl.sim.sensors`) is the batch's or a variant's; a variant's
+:attr:`Variant.noise_seed` reseeds its noise. docs/contract.md s8 describes the path for
+users.
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.engine import EXTREME_NAMES, N_EXTREMES
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, Reference
 from fahvctl.sim.results import SimulationResult
+from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -285,6 +286,8 @@ _CHUNK_SIGNATURE = types.void(
     _MAT,  # actuator statistics (out)
     _MAT,  # extremes (out)
     types.int64[:, ::1],  # [status, n_recorded, samples run] (out)
+    _CUBE,  # sensor tables (fahvctl.sim.sensors.Sensors.table), one per run
+    _IVEC,  # sensor memory columns per run (fahvctl.sim.sensors.memory_shape)
 )
 
 
@@ -315,6 +318,8 @@ def _chunk_py(
     stats,
     extremes,
     counts,
+    sensor_tables,
+    sensor_columns,
 ):
     """Runs ``i0 .. i1 - 1``: the engine's loop (:func:`fahvctl.sim.engine._loop_py`) with
     the metrics folded in after each sample's outputs."""
@@ -342,6 +347,7 @@ def _chunk_py(
     )  # fmt: skip
     bx, bz, bw, by, bdz, bout = borrow(x), borrow(z), borrow(w), borrow(y), borrow(dz), borrow(out)
     buapp, bmem, bwork, bwwork = borrow(uapp), borrow(memory), borrow(work), borrow(wwork)
+    sensor_flat = np.empty(sensor_tables.shape[1] * sensor_columns[i0:i1].max())
     run_stats = np.empty(stats.shape[1])
     run_ext = np.empty(extremes.shape[1])
     run_acc = np.empty(accs.shape[1])
@@ -367,6 +373,12 @@ def _chunk_py(
         run_ext[:] = 0.0
         run_acc[:] = 0.0
         bset = borrow(settings[run])
+        bstab = borrow(sensor_tables[run])
+        n_sensor = sensor_tables.shape[1] * sensor_columns[run]
+        sensor_flat[:n_sensor] = 0.0
+        bsmem = borrow(
+            sensor_flat[:n_sensor].reshape((sensor_tables.shape[1], sensor_columns[run]))
+        )
         slot = slots[run]
         if slot >= 0:
             record = (
@@ -383,9 +395,7 @@ def _chunk_py(
         k = 0
         while True:
             t = t0 + k * T
-            # the measurement seam, as in the engine's loop (sensor noise would enter here)
-            for i in range(nx):
-                by[i] = bx[i]
+            sense(k, bx, bstab, bsmem, by)  # the controller sees only the sensors' y
             ref_output(t, bw, brp, br)
             ctrl_update(t, bz, by, br, bcp, bdz, bout)
             stop = _engine._output_sample(
@@ -424,6 +434,7 @@ def _chunk_py(
             finals[7][run, i] = src[7][last, i]
     keep_alive((x, z, w, y, dz, out, uapp, memory, work, wwork, r, run_stats, run_ext, run_acc))
     keep_alive((counters,))
+    keep_alive((sensor_flat,))
     keep_alive(scratch)
 
 
@@ -467,9 +478,11 @@ class Variant:
     reference : Reference, optional
         The reference of this run: same generator functions and state size as the batch's,
         any parameter vector and initial state (steps, filter constants).
+    sensors : Sensors, optional
+        The sensor block of this run (default: the batch's).
     noise_seed : int, optional
-        Sensor-noise seed: a slot for the engine's sensor block, which does not exist yet;
-        a value raises :class:`ValueError` until it does.
+        The sensor-noise seed of this run (:meth:`~fahvctl.sim.sensors.Sensors.with_seed`
+        on its sensors).
     label : str
         Free text carried into the result.
     """
@@ -479,6 +492,7 @@ class Variant:
     actuator: Actuator | None = None
     x0_offset: Mapping[str, float] | Sequence[float] | np.ndarray | None = None
     reference: Reference | None = None
+    sensors: Sensors | None = None
     noise_seed: int | None = None
     label: str = ""
 
@@ -805,6 +819,7 @@ def simulate_batch(
     substeps: int = 1,
     actuator: Actuator | None = None,
     t0: float = 0.0,
+    sensors: Sensors | None = None,
     window: float = 50.0,
     t_fault: float | None = None,
     error_bands: tuple[float, float] = (1.0, 10.0),
@@ -822,7 +837,7 @@ def simulate_batch(
 
     Parameters
     ----------
-    plant_params, controller, reference, x0, t_final, sample_time, substeps, actuator, t0
+    plant_params, controller, reference, x0, t_final, sample_time, substeps, actuator, t0, sensors
         The base closed loop, as :func:`fahvctl.simulate` takes it. The controller must be
         compiled (a plain-Python law holds the GIL: use :func:`fahvctl.simulate_many`).
     variants : sequence of Variant or mapping, optional
@@ -874,6 +889,10 @@ def simulate_batch(
             "laws only (fahvctl.simulate_many runs plain-Python ones in processes)"
         )
     base_x0 = _engine._as_vector(getattr(x0, "states", x0), physics.N_STATES, "x0")
+    if sensors is None:
+        sensors = ideal_sensors()
+    if not isinstance(sensors, Sensors):
+        raise TypeError("sensors must be a fahvctl.sim.sensors.Sensors")
     for label, value in (
         ("t_final", t_final),
         ("sample_time", sample_time),
@@ -892,6 +911,12 @@ def simulate_batch(
         raise ValueError(
             f"the horizon t_final - t0 = {t_final - t0:g} s must hold at least one sample "
             f"of {sample_time:g} s"
+        )
+    built_for = controller.provenance.get("sample_time")
+    if built_for is not None and abs(float(built_for) - sample_time) > 1e-12 * sample_time:
+        raise ValueError(
+            f"controller {controller.name!r} was built for sample_time = {built_for:g} s "
+            f"(its discrete estimators), not {sample_time:g} s"
         )
     variants = [Variant()] if variants is None else list(variants)
     variants = [_as_variant(v, i) for i, v in enumerate(variants)]
@@ -913,14 +938,21 @@ def simulate_batch(
     x0s = np.empty((n_runs, physics.N_STATES))
     w0s = np.empty((n_runs, nw))
     settings = np.empty((n_runs, N_SETTINGS))
+    sensor_tables = np.empty((n_runs, *sensors.table(float(sample_time)).shape))
+    sensor_columns = np.empty(n_runs, dtype=np.int64)
     window_start = (t0 + n_samples * sample_time) - window
     configs, run_params = [], []
     for i, v in enumerate(variants):
+        run_sensors = v.sensors or sensors
+        if not isinstance(run_sensors, Sensors):
+            raise TypeError(f"variant {i}: sensors must be a fahvctl.sim.sensors.Sensors")
         if v.noise_seed is not None:
-            raise ValueError(
-                f"variant {i}: noise_seed is a slot for the engine's sensor block, which does "
-                "not exist yet (the controller sees the exact plant state)"
-            )
+            try:
+                run_sensors = run_sensors.with_seed(v.noise_seed)
+            except (TypeError, ValueError) as exc:
+                raise ValueError(f"variant {i}: noise_seed: {exc}") from None
+        sensor_tables[i] = run_sensors.table(float(sample_time))
+        sensor_columns[i] = memory_shape(sensor_tables[i])[1]
         p = base_params if v.parameters is None else resolve_parameters(v.parameters)
         if v.coefficients:
             try:
@@ -963,6 +995,7 @@ def simulate_batch(
                     substeps=int(substeps),
                     actuator=act,
                     t0=float(t0),
+                    sensors=run_sensors,
                 )
             )
         )
@@ -1010,7 +1043,7 @@ def simulate_batch(
             bound[0], bound[1], controller.update, reference.deriv, reference.output, pps, cp,
             rps, tables, x0s, z0, w0s, float(t0), float(sample_time), n_samples,
             int(substeps), int(record_every), nd, slots, hist, settings, accs, finals, stats,
-            extremes, counts,
+            extremes, counts, sensor_tables, sensor_columns,
         )  # fmt: skip
         return bound[1] - bound[0]
 
@@ -1112,6 +1145,7 @@ def simulate_batch(
                 "run": i,
                 "parameters": run_params[i].provenance(),
                 "actuator": configs[i]["actuator"].as_dict(),
+                "sensors": configs[i]["sensors"].as_dict(),
                 "x0": x0s[i].tolist(),
                 "samples_run": int(counts[i, 2]),
             },

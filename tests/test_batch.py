@@ -95,9 +95,9 @@ def test_batch_equals_simulate_run_one_by_one_bit_for_bit(batch, one_by_one):
             np.testing.assert_array_equal(batch.final[key][i], getattr(one, key)[-1])
         for name, value in one.extremes.items():
             assert batch.metrics[f"extremes.{name}"][i] == value
-        for j, name in enumerate(("Phi_c", "delta_e")):
+        for name in ("Phi_c", "delta_e"):
             assert batch.metrics[f"{name}.saturated_time_s"][i] == one.saturated_time[name]
-            del j
+            assert batch.metrics[f"{name}.rate_limited_time_s"][i] == one.rate_limited_time[name]
     # the variants differ, so the equality is not trivial
     assert len({tuple(batch.final["states"][i]) for i in range(len(batch))}) == len(batch)
 

@@ -577,7 +577,9 @@ the seed study's sample-time table's window); a run that stops before it has nan
 Recovery bands are ``error_bands``; post-fault metrics are nan for a run without a fault
 time or that stops before it. Summation order differs from numpy's (online, sample by
 sample), so the integrals and RMS values agree with :mod:`fahvctl.sim.metrics` to rounding;
-maxima, minima, final values and counts are exact."""
+maxima, minima, final values and counts are exact. A run stopped by a non-finite value folds
+that last sample in too: its sums are nan, as numpy's, but its maxima and minima skip the nan
+(numpy's would be nan); its status says why it stopped."""
 
 
 def _metric_columns(acc, finals, stats, extremes, counts, settings, diag_names):
@@ -588,9 +590,7 @@ def _metric_columns(acc, finals, stats, extremes, counts, settings, diag_names):
         cols["duration_s"] = finals[0] - acc[:, A_T0]
         win_n = acc[:, A_WIN_COUNT]
         post_n = acc[:, A_POST_COUNT]
-        for c, (name, x_col, r_col, band_col) in enumerate(
-            (("V", X_V, R_V_D, S_BAND_V), ("h", X_H, R_H_D, S_BAND_H))
-        ):
+        for c, (name, x_col, r_col) in enumerate((("V", X_V, R_V_D), ("h", X_H, R_H_D))):
             b = N_COMMON + c * N_CHANNEL
             cols[f"{name}.IAE"] = acc[:, b + C_IAE].copy()
             cols[f"{name}.ISE"] = acc[:, b + C_ISE].copy()
@@ -629,7 +629,6 @@ def _metric_columns(acc, finals, stats, extremes, counts, settings, diag_names):
             cols[f"{name}.recovery_time_s"] = np.where(
                 has_post, recovery - settings[:, S_T_FAULT], np.nan
             )
-            del band_col
         for j, name in enumerate(physics.INPUT_NAMES):
             b = A_INPUTS + j * N_INPUT
             duration = finals[0] - acc[:, A_T0]

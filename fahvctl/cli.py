@@ -28,6 +28,7 @@ COMMAND_MODULES = (
     "simulate",
     "study",
     "compare",
+    "campaign",
     "verify",
 )
 """Subcommand modules, in the order ``fahvctl --help`` lists them."""

@@ -12,7 +12,7 @@ A run *succeeds* when its status is ``"ok"`` (it reached the horizon); ``"diverg
 
 with ``B^-1`` the inverse regularized incomplete beta function (``lower = 0`` when ``k = 0``,
 ``upper = 1`` when ``k = n``): the interval covers the true rate with probability at least
-``1 - a`` for every rate, at the price of being conservative (docs/campaigns.md s3).
+``1 - a`` for every rate, at the price of being conservative (docs/campaign-analysis.md s1).
 """
 
 from __future__ import annotations

@@ -90,7 +90,8 @@ def clopper_pearson(successes: int, n: int, confidence: float = 0.95) -> tuple[f
 
 
 def spec_of(table) -> dict:
-    """The campaign spec recorded in the table's ``meta["spec_json"]`` (``{}`` if absent)."""
+    """The campaign file's tables (``campaign``, ``conditions``, ``dispersion``, ``keep``) as
+    recorded in the table's ``meta["spec_json"]`` (``{}`` if absent or unreadable)."""
     text = table.meta.get("spec_json") if table.meta else None
     if not text:
         return {}
@@ -98,6 +99,8 @@ def spec_of(table) -> dict:
         spec = json.loads(text)
     except ValueError:
         return {}
+    if isinstance(spec, dict) and isinstance(spec.get("file"), dict):
+        spec = spec["file"]  # the campaign's canonical JSON: the parsed file under "file"
     return spec if isinstance(spec, dict) else {}
 
 

@@ -22,7 +22,22 @@ import numpy as np
 from fahvctl.campaigns import analysis, envelope, export, plots, sensitivity
 from fahvctl.provenance import jsonable
 
-__all__ = ["MAX_CERTIFIED_POINTS", "CampaignReport", "build_report", "write_report"]
+__all__ = ["KEY_METRICS", "MAX_CERTIFIED_POINTS", "CampaignReport", "build_report", "write_report"]
+
+KEY_METRICS = (
+    "V_tracking.max_abs_error",
+    "h_tracking.max_abs_error",
+    "V_tracking.final_error",
+    "h_tracking.final_error",
+    "V_tracking.post_fault_peak_error",
+    "h_tracking.post_fault_peak_error",
+    "extreme.alpha_max",
+    "extreme.alpha_min",
+    "states.peak_abs_eta1",
+    "inputs.Phi_c.saturated_time_s",
+    "inputs.delta_e.saturated_time_s",
+)
+"""Metrics shown in the main percentile table (every metric is in the collapsed one)."""
 
 MAX_CERTIFIED_POINTS = 40
 """Most flight conditions certified in one report (each costs a trim, an LQR and an SDP)."""
@@ -111,6 +126,13 @@ def _base_model(table) -> tuple[str | None, str]:
     base = spec.get("campaign", {}).get("base_scenario")
     if not base:
         return None, "the spec names no base scenario"
+    try:  # the stored spec resolves its scenario itself (a path relative to the spec file)
+        from fahvctl.campaigns.spec import spec_from_json
+
+        scen = spec_from_json(table.meta["spec_json"]).scenario
+        return scen.model, f"base scenario {scen.name}"
+    except Exception:  # noqa: BLE001 - a test table or a moved file: try the name
+        pass
     try:
         from fahvctl.studies.scenarios import load_scenario
 
@@ -269,14 +291,25 @@ def render_html(rep: CampaignReport, table) -> str:
     parts.append(_table(["controller", "scenario", "runs", "ok", "diverged", "error",
                          "rate", "95 % low", "95 % high"], rows, left=2))  # fmt: skip
     parts.append("<h2>Metric percentiles (completed runs)</h2>")
-    rows = []
-    for s in rep.stats:
-        for m in s.metrics:
-            p = m.percentiles
-            rows.append([s.controller, s.scenario, m.name, m.finite,
-                         p.get(5.0), p.get(50.0), p.get(95.0), m.worst])  # fmt: skip
-    parts.append(_table(["controller", "scenario", "metric", "finite", "p5", "median", "p95",
-                         "max"], rows, left=3))  # fmt: skip
+    heads = ["controller", "scenario", "metric", "finite", "p5", "median", "p95", "max"]
+
+    def percentile_rows(keep):
+        rows = []
+        for s in rep.stats:
+            for m in s.metrics:
+                if m.finite and keep(m.name):
+                    p = m.percentiles
+                    rows.append([s.controller, s.scenario, m.name, m.finite,
+                                 p.get(5.0), p.get(50.0), p.get(95.0), m.worst])  # fmt: skip
+        return rows
+
+    key = set(KEY_METRICS) | {rep.metric}
+    parts.append(_table(heads, percentile_rows(lambda n: n in key), left=3))
+    parts.append(
+        "<details><summary>Every metric</summary>"
+        + _table(heads, percentile_rows(lambda n: True), left=3)
+        + "</details>"
+    )
     if rep.metric:
         parts.append(_img(plots.metric_histograms(table, rep.metric), f"{rep.metric} histogram"))
     parts.append(f"<h2>Worst runs (by {html.escape(str(rep.metric))}; failures first)</h2>")

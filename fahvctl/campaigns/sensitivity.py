@@ -38,7 +38,7 @@ __all__ = [
     "spearman",
 ]
 
-SUCCESS_METRIC = "success"
+SUCCESS_METRIC = "status_ok"
 """Name under which the success flag (1 = completed) is correlated with the inputs."""
 
 MIN_RUNS = 8

@@ -519,9 +519,7 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
     raw = doc.data.get("dispersion", [])
     if not isinstance(raw, list):
         raise doc.error("dispersion", "expected [[dispersion]] entries")
-    coefficient_names = [
-        k for k, c in truth.coefficients.items() if c.section != "limits"
-    ]
+    coefficient_names = [k for k, c in truth.coefficients.items() if c.section != "limits"]
     names_hint = [*coefficient_names, *(f"fault.{f}" for f in (*FAULT_FIELDS, *FAULT_CHOICES))]
     names_hint += [f"initial.{s}" for s in INITIAL_STATES]
     dispersions = []
@@ -583,7 +581,9 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
         if "grid" in cond:
             grid = cond["grid"]
             if not isinstance(grid, dict):
-                raise doc.error("conditions.grid", "must be a table {V_ft_s = [...], h_ft = [...]}")
+                raise doc.error(
+                    "conditions.grid", "must be a table {V_ft_s = [...], h_ft = [...]}"
+                )
             doc.check_keys("conditions.grid", CONDITION_NAMES)
             axes = {}
             for key, default in zip(
@@ -707,7 +707,9 @@ def _check_dispersion(doc, where, disp, truth, base_fault, limits, scenario) -> 
         if disp.mode == "relative":
             # a relative change past -100 % flips the sign of a fit coefficient: outside any
             # range the fit was made for
-            _check_support(doc, where, disp, 1.0, 0.0, None, f"{disp.field} (1 + x keeps its sign)")
+            _check_support(
+                doc, where, disp, 1.0, 0.0, None, f"{disp.field} (1 + x keeps its sign)"
+            )
         return
     if disp.target == "fault":
         if disp.field in FAULT_CHOICES:
@@ -718,10 +720,14 @@ def _check_dispersion(doc, where, disp, truth, base_fault, limits, scenario) -> 
                 raise doc.error(f"{where}.distribution", "fault.channel/kind need 'choice'")
             for v in disp.choices:
                 if v not in allowed:
-                    raise doc.error(f"{where}.values", f"unknown {disp.field} {v!r}", ", ".join(allowed))
+                    raise doc.error(
+                        f"{where}.values", f"unknown {disp.field} {v!r}", ", ".join(allowed)
+                    )
             return
         if disp.choices:
-            raise doc.error(f"{where}.distribution", "a numeric fault field needs a continuous one")
+            raise doc.error(
+                f"{where}.distribution", "a numeric fault field needs a continuous one"
+            )
         nominal = getattr(base_fault, disp.field, 0.0) if base_fault is not None else 0.0
         low, high = FAULT_FIELDS[disp.field]
         if disp.field == "t_fault":

@@ -30,6 +30,7 @@ COMMAND_MODULES = (
     "compare",
     "campaign",
     "verify",
+    "campaign",
 )
 """Subcommand modules, in the order ``fahvctl --help`` lists them."""
 

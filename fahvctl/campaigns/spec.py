@@ -581,9 +581,7 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
         if "grid" in cond:
             grid = cond["grid"]
             if not isinstance(grid, dict):
-                raise doc.error(
-                    "conditions.grid", "must be a table {V_ft_s = [...], h_ft = [...]}"
-                )
+                raise doc.error("conditions.grid", "must be a table of V_ft_s and h_ft lists")
             doc.check_keys("conditions.grid", CONDITION_NAMES)
             axes = {}
             for key, default in zip(
@@ -596,9 +594,8 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
                     _number(doc, f"conditions.grid.{key}[{j}]", v) for j, v in enumerate(values)
                 ]
             conditions = tuple((v, h) for v in axes["V_ft_s"] for h in axes["h_ft"])
-            for j, (v, h) in enumerate(conditions):
+            for v, h in conditions:
                 _check_condition(doc, f"conditions.grid ({v:g} ft/s, {h:g} ft)", v, h, scenario)
-            del j
         else:
             table = cond["sampled"]
             if not isinstance(table, dict):
@@ -707,9 +704,8 @@ def _check_dispersion(doc, where, disp, truth, base_fault, limits, scenario) -> 
         if disp.mode == "relative":
             # a relative change past -100 % flips the sign of a fit coefficient: outside any
             # range the fit was made for
-            _check_support(
-                doc, where, disp, 1.0, 0.0, None, f"{disp.field} (1 + x keeps its sign)"
-            )
+            what = f"{disp.field} (1 + x keeps its sign)"
+            _check_support(doc, where, disp, 1.0, 0.0, None, what)
         return
     if disp.target == "fault":
         if disp.field in FAULT_CHOICES:
@@ -726,7 +722,7 @@ def _check_dispersion(doc, where, disp, truth, base_fault, limits, scenario) -> 
             return
         if disp.choices:
             raise doc.error(
-                f"{where}.distribution", "a numeric fault field needs a continuous one"
+                f"{where}.distribution", "a numeric fault field needs a continuous law"
             )
         nominal = getattr(base_fault, disp.field, 0.0) if base_fault is not None else 0.0
         low, high = FAULT_FIELDS[disp.field]

@@ -1,7 +1,7 @@
 """``fahvctl campaign report DIR``: the campaign's HTML report, exports and analysis.
 
-:func:`add_report_parser` adds the ``report`` subcommand to the ``campaign`` command's
-subparsers (:mod:`fahvctl.commands.campaign` calls it).
+:func:`register` adds the ``report`` action to the ``campaign`` command's subparsers
+(:mod:`fahvctl.commands.campaign` calls it).
 """
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ from pathlib import Path
 
 from fahvctl.commands.common import positive_int
 
-__all__ = ["add_report_parser", "run_report"]
+__all__ = ["register", "run_report"]
 
 
-def add_report_parser(campaign_sub) -> None:
-    """Add ``campaign report DIR``."""
+def register(campaign_sub) -> None:
+    """Add ``campaign report DIR`` to the ``campaign`` command's subparsers."""
     p = campaign_sub.add_parser(
         "report",
         help="self-contained HTML report, CSV/Parquet exports, statistics, sensitivities and "

@@ -28,7 +28,6 @@ COMMAND_MODULES = (
     "simulate",
     "study",
     "compare",
-    "campaign",
     "verify",
     "campaign",
 )

@@ -265,3 +265,24 @@ def test_campaign_report_renders_in_headless_chromium(report, tmp_path):
     # oracle: every <img> in the written file decoded in a real browser (exact count)
     assert int(found.group(2)) == n_img > 0 and int(found.group(1)) == n_img
     assert "Certification of the linear designs" in res.stdout
+
+
+def test_choice_inputs_get_success_per_drawn_value_and_no_rank_correlation():
+    kinds = {"name": "fault.kind", "distribution": "choice", "values": ["stuck", "float"]}
+    onset = {"name": "fault.t_fault", "distribution": "uniform", "low": 20.0, "high": 180.0}
+    spec = {"file": {"campaign": {"name": "f"}, "dispersion": [kinds, onset]}}
+    recs = []
+    for i in range(20):
+        kind = i % 2  # float (1) fails whenever its onset is early
+        t = 20.0 + 8.0 * i
+        bad = kind == 1 and t < 100.0
+        recs.append(_rec(i, status="diverged" if bad else "ok", t_fail=t + 1 if bad else math.nan,
+                         inputs={"fault.kind": float(kind), "fault.t_fault": t},
+                         metrics={"peak_h": t}))  # fmt: skip
+    table = RunTable.from_records(recs, _meta(spec))
+    rows = {r.choices["fault.kind"]: r for r in analysis.choice_breakdown(table)}
+    assert (rows["stuck"].n, rows["stuck"].successes) == (10, 10)
+    assert (rows["float"].n, rows["float"].successes) == (10, 5)  # t = 28, 44, 60, 76, 92 fail
+    assert rows["float"].ci == analysis.clopper_pearson(5, 10)
+    (sens,) = sensitivity.sensitivity(table)
+    assert sens.inputs == ("fault.t_fault",)  # the category index is not ranked

@@ -27,6 +27,9 @@ import numpy as np
 
 __all__ = [
     "SUCCESS",
+    "ChoiceStats",
+    "choice_breakdown",
+    "choice_inputs",
     "GroupStats",
     "MetricSummary",
     "WorstRun",
@@ -367,4 +370,83 @@ def worst_runs(
                 command=reproduce_command(directory, run_id),
             )
         )
+    return out
+
+
+def choice_inputs(table) -> dict[str, tuple]:
+    """``{input: values}`` of the spec's ``choice`` dispersions (the stored input is the index
+    of the drawn value)."""
+    out = {}
+    for entry in spec_of(table).get("dispersion", []) or []:
+        if isinstance(entry, dict) and entry.get("distribution") == "choice":
+            name, values = entry.get("name"), entry.get("values")
+            if name and isinstance(values, list) and f"input.{name}" in table.columns:
+                out[str(name)] = tuple(values)
+    return out
+
+
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class ChoiceStats:
+    """Success of one controller over the runs that drew one combination of choices.
+
+    Attributes
+    ----------
+    controller : str
+    choices : dict
+        ``{input: drawn value}``.
+    n, successes : int
+    rate : float
+    ci : tuple of float
+        Exact 95 % interval.
+    """
+
+    controller: str
+    choices: Mapping[str, object]
+    n: int
+    successes: int
+    rate: float
+    ci: tuple[float, float]
+
+
+def choice_breakdown(table, names: list[str] | None = None) -> list[ChoiceStats]:
+    """Success rate per controller and per combination of the drawn ``choice`` values.
+
+    Parameters
+    ----------
+    table : RunTable
+    names : list of str, optional
+        Choice inputs to combine (default: every choice input of the spec).
+
+    Returns
+    -------
+    list of ChoiceStats
+        Only the combinations that occur, in the order of the values in the spec.
+    """
+    choices = choice_inputs(table)
+    names = list(choices if names is None else names)
+    if not names:
+        return []
+    c = table.columns
+    ok = np.asarray(c["status"]).astype(str) == SUCCESS
+    ctrl = np.asarray(c["controller"]).astype(str)
+    idx = np.column_stack([np.asarray(c[f"input.{n}"], dtype=float) for n in names])
+    out = []
+    for name in dict.fromkeys(ctrl):
+        mine = ctrl == name
+        combos = sorted(
+            {tuple(int(v) for v in row) for row in idx[mine] if np.isfinite(row).all()}
+        )
+        for combo in combos:
+            m = mine & np.all(idx == np.array(combo, dtype=float), axis=1)
+            n, k = int(m.sum()), int((m & ok).sum())
+            out.append(
+                ChoiceStats(
+                    controller=name,
+                    choices={nm: choices[nm][j] for nm, j in zip(names, combo, strict=True)},
+                    n=n,
+                    successes=k,
+                    rate=k / n,
+                    ci=clopper_pearson(k, n),
+                )
+            )
     return out

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -142,6 +143,8 @@ class Certification:
     trim_success : bool
     checks : tuple of dict
         The trim checks (``name``, ``passed``, ``value``, ``message``).
+    alpha_deg : float
+        Trim angle of attack [deg] (reports only).
     det_B, cond_B : float
         Of the design model's input matrix at the trim (NaN when the trim failed).
     lqr_poles : ndarray
@@ -167,6 +170,7 @@ class Certification:
     parameters: str
     trim_success: bool
     checks: tuple[Mapping, ...]
+    alpha_deg: float
     det_B: float
     cond_B: float
     lqr_poles: np.ndarray
@@ -257,7 +261,9 @@ def certify_point(
         from fahvctl.designs.lmi import load_lmi_design, solve_lmi
 
         try:
-            sol = solve_lmi(tp, load_lmi_design(lmi_design))
+            with warnings.catch_warnings():  # "may be inaccurate": the status says it
+                warnings.simplefilter("ignore", UserWarning)
+                sol = solve_lmi(tp, load_lmi_design(lmi_design))
         except FahvctlError as exc:  # a vertex that does not trim
             lmi_msg = str(exc)
         else:
@@ -279,6 +285,7 @@ def certify_point(
         parameters=params.name,
         trim_success=bool(tp.success),
         checks=tuple(checks),
+        alpha_deg=math.degrees(float(tp.alpha)),
         det_B=det_B,
         cond_B=cond_B,
         lqr_poles=lqr_poles,

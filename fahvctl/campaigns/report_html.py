@@ -67,6 +67,8 @@ class CampaignReport:
     metric : str or None
         The metric the worst runs and the maps rank by.
     stats : list of GroupStats
+    choices : list of ChoiceStats
+        Success per drawn combination of the spec's ``choice`` inputs.
     worst : list of WorstRun
     cells : list of Cell
     sensitivities : list of Sensitivity
@@ -84,6 +86,7 @@ class CampaignReport:
     runs: int
     metric: str | None
     stats: list
+    choices: list
     worst: list
     cells: list
     sensitivities: list
@@ -101,6 +104,7 @@ class CampaignReport:
                 "runs": self.runs,
                 "metric": self.metric,
                 "stats": [dataclasses.asdict(s) for s in self.stats],
+                "choices": [dataclasses.asdict(c) for c in self.choices],
                 "worst": [dataclasses.asdict(w) for w in self.worst],
                 "cells": [dataclasses.asdict(c) for c in self.cells],
                 "sensitivities": [dataclasses.asdict(s) for s in self.sensitivities],
@@ -207,6 +211,7 @@ def build_report(
         runs=len(table.columns["run_id"]),
         metric=metric,
         stats=analysis.group_stats(table),
+        choices=analysis.choice_breakdown(table),
         worst=analysis.worst_runs(table, directory, metric=metric, count=worst),
         cells=envelope.envelope_cells(table, metric=metric),
         sensitivities=sensitivity.sensitivity(table),
@@ -290,6 +295,13 @@ def render_html(rep: CampaignReport, table) -> str:
                      sc.get("error", 0), s.rate, s.ci[0], s.ci[1]])  # fmt: skip
     parts.append(_table(["controller", "scenario", "runs", "ok", "diverged", "error",
                          "rate", "95 % low", "95 % high"], rows, left=2))  # fmt: skip
+    if rep.choices:
+        names = list(rep.choices[0].choices)
+        parts.append(f"<h3>Success by drawn {html.escape(' and '.join(names))}</h3>")
+        rows = [[c.controller, *c.choices.values(), c.n, c.successes, c.rate, c.ci[0], c.ci[1]]
+                for c in rep.choices]  # fmt: skip
+        parts.append(_table(["controller", *names, "runs", "ok", "rate", "95 % low",
+                             "95 % high"], rows, left=1 + len(names)))  # fmt: skip
     parts.append("<h2>Metric percentiles (completed runs)</h2>")
     heads = ["controller", "scenario", "metric", "finite", "p5", "median", "p95", "max"]
 
@@ -333,10 +345,12 @@ def render_html(rep: CampaignReport, table) -> str:
         rows = []
         for c in rep.certifications:
             failed = [k["name"] for k in c.checks if not k["passed"]]
-            rows.append([c.velocity, c.altitude, ", ".join(failed) or "all pass", c.det_B,
+            rows.append([c.velocity, c.altitude, ", ".join(failed) or "all pass", c.alpha_deg,
+                         c.det_B,
                          c.cond_B, c.lqr_max_real, c.lmi_success, c.lmi_max_real,
                          c.lmi_worst_eigenvalue, c.lmi_decay_margin, c.passed])  # fmt: skip
-        parts.append(_table(["V ft/s", "h ft", "trim checks failed", "det B", "cond B",
+        parts.append(_table(["V ft/s", "h ft", "trim checks failed", "trim alpha deg", "det B",
+                             "cond B",
                              "LQR max Re 1/s", "LMI certified", "LMI max Re 1/s",
                              "worst LMI eig", "decay margin 1/s", "passed"],
                             rows, left=0))  # fmt: skip

@@ -25,7 +25,13 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from fahvctl.campaigns.analysis import SUCCESS, groups, input_names, metric_names
+from fahvctl.campaigns.analysis import (
+    SUCCESS,
+    choice_inputs,
+    groups,
+    input_names,
+    metric_names,
+)
 
 __all__ = [
     "SUCCESS_METRIC",
@@ -219,7 +225,7 @@ def sobol_indices(X, Y, names, *, seed: int = 0) -> SobolResult:
     )
 
 
-def sensitivity(table, *, metrics=None) -> list[Sensitivity]:
+def sensitivity(table, *, metrics=None, exclude=None) -> list[Sensitivity]:
     """Rank correlations and, on a Saltelli design, Sobol indices, per controller and scenario.
 
     Parameters
@@ -227,6 +233,9 @@ def sensitivity(table, *, metrics=None) -> list[Sensitivity]:
     table : RunTable
     metrics : sequence of str, optional
         Metrics to analyse (default: every metric).
+    exclude : sequence of str, optional
+        Inputs left out (default: the spec's ``choice`` inputs, whose stored value is the
+        index of a category: a rank correlation with it would mean nothing).
 
     Returns
     -------
@@ -234,6 +243,7 @@ def sensitivity(table, *, metrics=None) -> list[Sensitivity]:
     """
     c = table.columns
     metrics = list(metric_names(table) if metrics is None else metrics)
+    exclude = set(choice_inputs(table) if exclude is None else exclude)
     run_id = np.asarray(c["run_id"])
     status = np.asarray(c["status"]).astype(str)
     out = []
@@ -244,6 +254,8 @@ def sensitivity(table, *, metrics=None) -> list[Sensitivity]:
         idx = idx[np.argsort(run_id[idx], kind="stable")]
         names = []
         for name in input_names(table):
+            if name in exclude:
+                continue
             x = np.asarray(c[f"input.{name}"], dtype=float)[idx]
             x = x[np.isfinite(x)]
             if x.size and np.ptp(x) > 0:

@@ -286,3 +286,28 @@ def test_choice_inputs_get_success_per_drawn_value_and_no_rank_correlation():
     assert rows["float"].ci == analysis.clopper_pearson(5, 10)
     (sens,) = sensitivity.sensitivity(table)
     assert sens.inputs == ("fault.t_fault",)  # the category index is not ranked
+
+
+@pytest.mark.slow
+def test_envelope_flagship_end_to_end(tmp_path):
+    # the shipped flagship as a user runs it (~2 min on one core: 140 runs of 200 s, then the
+    # certification of its 20 grid points)
+    from fahvctl.campaigns.store import load_table
+    from fahvctl.cli import main
+    from fahvctl.studies.outputs import verify
+
+    out = tmp_path / "envelope"
+    assert main(["campaign", "run", "envelope", "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0  # fmt: skip
+    assert main(["campaign", "report", str(out), "--no-progress"]) == 0
+    table = load_table(out)
+    assert table.n_runs == 7 * 20  # every controller at every grid point, none dropped
+    doc = json.loads((out / "report" / "analysis.json").read_text())
+    assert len(doc["certifications"]) == 20 and len(doc["cells"]) == 140
+    assert verify(out / "report").ok
+    # the design point itself: every controller completes there and the designs certify
+    nominal = [c for c in doc["cells"] if (c["velocity"], c["altitude"]) == (7850.0, 85000.0)]
+    assert len(nominal) == 7 and all(c["rate"] == 1.0 for c in nominal)
+    cert = next(c for c in doc["certifications"] if c["velocity"] == 7850.0
+                and c["altitude"] == 85000.0)  # fmt: skip
+    assert cert["passed"]

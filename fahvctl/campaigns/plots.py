@@ -40,7 +40,10 @@ def envelope_map(cells, *, what: str = "rate"):
     names = list(dict.fromkeys(c.controller for c in cells))
     ncol = min(len(names), 3) or 1
     nrow = max(math.ceil(len(names) / ncol), 1)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.2 * ncol, 3.4 * nrow), squeeze=False)
+    fig, axes = plt.subplots(
+        nrow, ncol, figsize=(4.4 * ncol + 1.0, 3.6 * nrow + 0.6), squeeze=False,
+        layout="constrained",
+    )  # fmt: skip
     values = np.array([getattr(c, what) for c in cells], dtype=float)
     finite = values[np.isfinite(values)]
     if what == "rate":
@@ -76,7 +79,7 @@ def envelope_map(cells, *, what: str = "rate"):
     for ax in list(axes.flat)[len(names) :]:
         ax.set_visible(False)
     if sc is not None:
-        fig.colorbar(sc, ax=axes.ravel().tolist(), label=label, shrink=0.8)
+        fig.colorbar(sc, ax=axes.ravel().tolist(), label=label, shrink=0.6)
     fig.suptitle(f"{label} over the envelope")
     return fig
 

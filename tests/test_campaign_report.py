@@ -101,7 +101,7 @@ def _saltelli_table(n_base=256, seed=2):
 def test_sobol_indices_of_an_additive_function():
     (sens,) = sensitivity.sensitivity(_saltelli_table())
     assert sens.layout.startswith("Saltelli design: 256 base samples")
-    (sob,) = sens.sobol
+    sob = next(r for r in sens.sobol if r.metric == "y")
     assert sob.available
     # oracle: analytic indices of y = a + 2 b, a, b ~ U(0, 1): Var = 1/12 + 4/12, so
     # S1 = ST = (0.2, 0.8, 0); tolerance: 4x SALib's bootstrap half-width at N = 256
@@ -130,7 +130,8 @@ def test_a_failed_run_breaks_the_saltelli_blocks_and_says_so():
     status[3] = "diverged"
     cols["status"] = status
     (sens,) = sensitivity.sensitivity(RunTable(columns=cols, meta=table.meta))
-    assert not sens.sobol[0].available and "no finite value" in sens.sobol[0].reason
+    y = next(r for r in sens.sobol if r.metric == "y")
+    assert not y.available and "no finite value" in y.reason
     flag = {r.input: r for r in sens.correlations if r.metric == sensitivity.SUCCESS_METRIC}
     assert set(flag) == {"a", "b", "c"}
 
@@ -311,3 +312,50 @@ def test_envelope_flagship_end_to_end(tmp_path):
     cert = next(c for c in doc["certifications"] if c["velocity"] == 7850.0
                 and c["altitude"] == 85000.0)  # fmt: skip
     assert cert["passed"]
+
+
+_SALTELLI_SPEC = """
+[campaign]
+name = "s"
+base_scenario = "seed-fault"
+runs = {runs}
+sampling = "saltelli"
+seed = 5
+controllers = ["lqr"]
+
+[[dispersion]]
+name = "CD_dc2"
+distribution = "uniform"
+low = -0.5
+high = 0.5
+
+[[dispersion]]
+name = "fault.t_fault"
+distribution = "uniform"
+low = 20.0
+high = 180.0
+"""
+
+
+def test_saltelli_sampling_gives_the_layout_the_report_recognises():
+    from fahvctl.campaigns.sampling import run_inputs
+    from fahvctl.campaigns.spec import SpecError, parse_spec_text
+
+    spec = parse_spec_text(_SALTELLI_SPEC.format(runs=8 * 4))  # N = 8, D + 2 = 4
+    X = np.array([[run_inputs(spec, i)[0][n] for n in ("CD_dc2", "fault.t_fault")]
+                  for i in range(spec.n_runs)])  # fmt: skip
+    ok, why = sensitivity.saltelli_layout(X)
+    assert ok and "8 base samples" in why
+    # the success flag gets indices even with failed runs: y = 1 when t_fault > 100 s
+    recs = [
+        _rec(i, status="ok" if x[1] > 100.0 else "diverged",
+             inputs={"CD_dc2": x[0], "fault.t_fault": x[1]})
+        for i, x in enumerate(X)
+    ]  # fmt: skip
+    (sens,) = sensitivity.sensitivity(RunTable.from_records(recs))
+    flag = next(r for r in sens.sobol if r.metric == sensitivity.SUCCESS_METRIC)
+    # oracle: the flag depends on t_fault alone, so CD_dc2's total index is exactly 0
+    assert flag.available and flag.ST["CD_dc2"] == pytest.approx(0.0, abs=1e-12)
+    assert flag.ST["fault.t_fault"] > 0.5
+    with pytest.raises(SpecError, match="power of two"):
+        parse_spec_text(_SALTELLI_SPEC.format(runs=12 * 4))

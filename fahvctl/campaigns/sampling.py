@@ -12,6 +12,10 @@ values through each distribution's ``ppf`` (:meth:`fahvctl.campaigns.spec.Disper
   runs are done).
 - ``random``: point ``j`` is drawn by its own generator,
   ``numpy.random.default_rng(SeedSequence([seed, j]))``.
+- ``saltelli``: SALib's Saltelli design without second-order terms (``runs = N (D + 2)``,
+  blocks ``A, AB_1, ..., AB_D, B`` from a scrambled Sobol sequence seeded likewise), the only
+  layout from which the campaign report computes Sobol indices
+  (:mod:`fahvctl.campaigns.sensitivity`).
 
 The design matrix is computed once per spec (cached), so which runs are done, in what order,
 by which process, never changes a run's inputs. Each run also gets its own integer seed
@@ -47,6 +51,16 @@ def _matrix(sampling: str, dimension: int, runs: int, seed: int) -> np.ndarray:
             [np.random.default_rng(np.random.SeedSequence([seed, j])).random(dimension)
              for j in range(runs)]
         )  # fmt: skip
+    elif sampling == "saltelli":
+        from SALib.sample import sobol as saltelli
+
+        problem = {
+            "num_vars": dimension,
+            "names": [f"u{k}" for k in range(dimension)],
+            "bounds": [[0.0, 1.0]] * dimension,
+        }
+        n = runs // (dimension + 2)
+        u = saltelli.sample(problem, n, calc_second_order=False, scramble=True, seed=seed)
     else:
         raise ValueError(f"unknown sampling {sampling!r}")
     # keep every coordinate strictly inside (0, 1): ppf(0) and ppf(1) are the (possibly

@@ -7,13 +7,16 @@ Two measures, both per controller and scenario:
   and detects any monotone dependence; it says nothing about interactions.
 - **Sobol indices** (SALib): the first-order index ``S1`` (share of the metric's variance
   explained by the input alone) and the total index ``ST`` (with all its interactions). They
-  need a Saltelli design: blocks of ``D + 2`` runs ``A, AB_1, ..., AB_D, B`` in which ``AB_i``
-  is ``A`` with its ``i``-th input taken from ``B``. :func:`saltelli_layout` recognises that
+  need a Saltelli design (the campaign file's ``sampling = "saltelli"``): blocks of
+  ``D + 2`` runs ``A, AB_1, ..., AB_D, B`` in which ``AB_i`` is ``A`` with its ``i``-th
+  input taken from ``B``. :func:`saltelli_layout` recognises that
   layout in the stored inputs themselves (whatever the distributions, the transform is
   column-wise, so the layout survives it); for any other sampling (Sobol sequence, Latin
   hypercube, random) the indices are not computed and the reason is given. A failed run has no
-  metric, so the Saltelli estimator, which needs every run of a block, is used only when every
-  run of the group completed.
+  metric, so the Saltelli estimator, which needs every run of a block, is used on a metric
+  only when every run of the group completed; the success flag (1 = completed) is defined for
+  every run, so its indices (how much of the failure variance each input explains) are
+  always computed on a Saltelli design.
 """
 
 from __future__ import annotations
@@ -274,6 +277,12 @@ def sensitivity(table, *, metrics=None, exclude=None) -> list[Sensitivity]:
                 corrs.append(Correlation(metric=metric, input=name, rho=rho, p_value=p, n=n))
         is_saltelli, layout = saltelli_layout(X)
         sob = []
+        if is_saltelli:  # the success flag is defined for every run, failed ones included
+            sob.append(
+                dataclasses.replace(
+                    sobol_indices(X, ok.astype(float), names), metric=SUCCESS_METRIC
+                )
+            )
         for metric in metrics:
             if not is_saltelli:
                 sob.append(SobolResult(metric=metric, available=False, reason=layout))

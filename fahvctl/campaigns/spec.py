@@ -7,7 +7,7 @@ the key and the allowed values)::
     name = "illustrative-coefficients"
     base_scenario = "seed-fault"        # built-in name, or a path (relative to this file)
     runs = 64                           # dispersion samples per controller and condition
-    sampling = "sobol"                  # "sobol", "lhs" or "random"
+    sampling = "sobol"                  # "sobol", "lhs", "random" or "saltelli"
     seed = 20261214
     controllers = ["afts-smc", "lqr"]   # registry names or module:function specs
     t_final = 20.0                      # optional: override the scenario's horizon [s]
@@ -97,7 +97,7 @@ __all__ = [
     "spec_from_json",
 ]
 
-SAMPLINGS = ("sobol", "lhs", "random")
+SAMPLINGS = ("sobol", "lhs", "random", "saltelli")
 DISTRIBUTIONS = ("uniform", "normal", "truncnorm", "triang", "choice")
 """The named distributions; any other continuous scipy.stats name is taken with args/loc/scale."""
 MODES = ("relative", "absolute", "value")
@@ -634,6 +634,9 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
                 )
                 dispersions.append(disp)
 
+    if sampling == "saltelli":
+        _check_saltelli(doc, runs, len(dispersions))
+
     # --- keep ------------------------------------------------------------------------------
     keep = doc.section("keep", required=False)
     doc.check_keys("keep", ("worst", "metric", "runs")) if keep else None
@@ -675,6 +678,28 @@ def _build(doc: TomlFile, base_dir: Path | None, scenario_path: str | None = Non
         spec_json=spec_json,
         origin=doc.path,
     )
+
+
+def _check_saltelli(doc, runs: int, dimension: int) -> None:
+    """A Saltelli design (Sobol indices, docs/campaign-analysis.md s3) over D inputs is
+    N (D + 2) runs with N a power of two (the balance of its Sobol base sequence)."""
+    step = dimension + 2
+    if dimension == 0:
+        raise doc.error("campaign.sampling", "a Saltelli design needs at least one dispersion")
+    n, rest = divmod(runs, step)
+    if rest or n < 1 or n & (n - 1):
+        raise doc.error(
+            "campaign.runs",
+            f"a Saltelli design over {dimension} inputs needs N x {step} runs with N a power "
+            f"of two, got {runs}",
+            f"{step * 8}, {step * 16}, {step * 32}, ...",
+        )
+    try:
+        import SALib  # noqa: F401
+    except ImportError:
+        raise doc.error(
+            "campaign.sampling", "saltelli needs SALib (pip install 'fahvctl[campaign]')"
+        ) from None
 
 
 def _check_condition(doc, where, v, h, scenario) -> None:

@@ -268,7 +268,7 @@ def test_campaign_report_renders_in_headless_chromium(report, tmp_path):
     assert "Certification of the linear designs" in res.stdout
 
 
-def test_choice_inputs_get_success_per_drawn_value_and_no_rank_correlation():
+def test_choice_inputs_get_success_per_drawn_value_and_no_rank_correlation(tmp_path):
     kinds = {"name": "fault.kind", "distribution": "choice", "values": ["stuck", "float"]}
     onset = {"name": "fault.t_fault", "distribution": "uniform", "low": 20.0, "high": 180.0}
     spec = {"file": {"campaign": {"name": "f"}, "dispersion": [kinds, onset]}}
@@ -287,6 +287,8 @@ def test_choice_inputs_get_success_per_drawn_value_and_no_rank_correlation():
     assert rows["float"].ci == analysis.clopper_pearson(5, 10)
     (sens,) = sensitivity.sensitivity(table)
     assert sens.inputs == ("fault.t_fault",)  # the category index is not ranked
+    text = write_report(table, tmp_path, certify=False)["html"].read_text()
+    assert "Success by drawn fault.kind" in text and "5/10 (19-81 %)" in text
 
 
 @pytest.mark.slow

@@ -297,11 +297,18 @@ def render_html(rep: CampaignReport, table) -> str:
                          "rate", "95 % low", "95 % high"], rows, left=2))  # fmt: skip
     if rep.choices:
         names = list(rep.choices[0].choices)
-        parts.append(f"<h3>Success by drawn {html.escape(' and '.join(names))}</h3>")
-        rows = [[c.controller, *c.choices.values(), c.n, c.successes, c.rate, c.ci[0], c.ci[1]]
-                for c in rep.choices]  # fmt: skip
-        parts.append(_table(["controller", *names, "runs", "ok", "rate", "95 % low",
-                             "95 % high"], rows, left=1 + len(names)))  # fmt: skip
+        ctrls = list(dict.fromkeys(c.controller for c in rep.choices))
+        cells: dict = {}
+        for c in rep.choices:
+            cells.setdefault(tuple(c.choices.values()), {})[c.controller] = (
+                f"{c.successes}/{c.n} ({100 * c.ci[0]:.0f}-{100 * c.ci[1]:.0f} %)"
+            )
+        parts.append(
+            f"<h3>Success by drawn {html.escape(' and '.join(names))}</h3><p>Runs completed "
+            "out of runs drawn, with the exact 95 % interval of the rate.</p>"
+        )
+        rows = [[*combo, *(by.get(k, "") for k in ctrls)] for combo, by in cells.items()]
+        parts.append(_table([*names, *ctrls], rows, left=len(names) + len(ctrls)))
     parts.append("<h2>Metric percentiles (completed runs)</h2>")
     heads = ["controller", "scenario", "metric", "finite", "p5", "median", "p95", "max"]
 

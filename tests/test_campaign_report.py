@@ -91,8 +91,9 @@ def _saltelli_table(n_base=256, seed=2):
     problem = {"num_vars": 3, "names": ["a", "b", "c"], "bounds": [[0.0, 1.0]] * 3}
     X = sobol_sample.sample(problem, n_base, calc_second_order=False, seed=seed)
     Y = X[:, 0] + 2.0 * X[:, 1]  # c has no effect
+    # stored names sort in another order than the design's columns (the table sorts them)
     recs = [
-        _rec(i, inputs=dict(zip("abc", map(float, x), strict=True)), metrics={"y": float(y)})
+        _rec(i, inputs=dict(zip("zbm", map(float, x), strict=True)), metrics={"y": float(y)})
         for i, (x, y) in enumerate(zip(X, Y, strict=True))
     ]
     return RunTable.from_records(recs, _meta())
@@ -105,11 +106,11 @@ def test_sobol_indices_of_an_additive_function():
     assert sob.available
     # oracle: analytic indices of y = a + 2 b, a, b ~ U(0, 1): Var = 1/12 + 4/12, so
     # S1 = ST = (0.2, 0.8, 0); tolerance: 4x SALib's bootstrap half-width at N = 256
-    for name, exact in (("a", 0.2), ("b", 0.8), ("c", 0.0)):
+    for name, exact in (("z", 0.2), ("b", 0.8), ("m", 0.0)):
         assert abs(sob.S1[name] - exact) < 4 * sob.S1_conf[name] + 0.02, name
         assert abs(sob.ST[name] - exact) < 4 * sob.ST_conf[name] + 0.02, name
     rho = {r.input: r.rho for r in sens.correlations if r.metric == "y"}
-    assert rho["b"] > rho["a"] > 0.3 and abs(rho["c"]) < 0.1
+    assert rho["b"] > rho["z"] > 0.3 and abs(rho["m"]) < 0.1
 
 
 def test_no_sobol_indices_without_a_saltelli_design():
@@ -133,7 +134,7 @@ def test_a_failed_run_breaks_the_saltelli_blocks_and_says_so():
     y = next(r for r in sens.sobol if r.metric == "y")
     assert not y.available and "no finite value" in y.reason
     flag = {r.input: r for r in sens.correlations if r.metric == sensitivity.SUCCESS_METRIC}
-    assert set(flag) == {"a", "b", "c"}
+    assert set(flag) == {"z", "b", "m"}
 
 
 def test_csv_and_parquet_exports_round_trip(tmp_path):

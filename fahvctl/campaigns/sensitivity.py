@@ -42,6 +42,7 @@ __all__ = [
     "SobolResult",
     "Sensitivity",
     "saltelli_layout",
+    "saltelli_order",
     "sensitivity",
     "sobol_indices",
     "spearman",
@@ -147,6 +148,49 @@ def spearman(x, y) -> tuple[float, float, int]:
     return float(res.statistic), float(res.pvalue), n
 
 
+def saltelli_order(X) -> tuple[list[int] | None, str]:
+    """The column each ``AB_i`` row replaces, if the rows of ``X`` (runs x inputs) form a
+    Saltelli design without second order, in any column order.
+
+    Returns
+    -------
+    tuple
+        ``(order, description)``: ``order[i]`` is the column that row ``1 + i`` of every block
+        takes from ``B``; ``(None, reason)`` when ``X`` is not such a design.
+    """
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[1] == 0:
+        return None, "no varying input"
+    n, d = X.shape
+    step = d + 2
+    if n % step:
+        return None, (
+            f"{n} runs are not a multiple of D + 2 = {step} (D = {d} varying inputs): not a "
+            "Saltelli design"
+        )
+    blocks = X.reshape(n // step, step, d)
+    A, B = blocks[:, 0, :], blocks[:, -1, :]
+    candidates = []
+    for i in range(d):
+        found = []
+        for k in range(d):
+            expect = A.copy()
+            expect[:, k] = B[:, k]
+            if np.array_equal(blocks[:, 1 + i, :], expect):
+                found.append(k)
+        if not found:
+            return None, (
+                f"run {1 + i} of a block is not A with one input taken from B: not a "
+                "Saltelli design (sampling sobol, lhs or random give no Sobol indices; "
+                'sampling = "saltelli" does)'
+            )
+        candidates.append(found)
+    order = [c[0] if len(c) == 1 else None for c in candidates]
+    if None in order or sorted(order) != list(range(d)):
+        return None, "A and B share values: a degenerate Saltelli design"
+    return order, f"Saltelli design: {n // step} base samples x (D + 2) = {n} runs"
+
+
 def saltelli_layout(X) -> tuple[bool, str]:
     """Whether the rows of ``X`` (runs x inputs) form a Saltelli design without second order.
 
@@ -159,44 +203,24 @@ def saltelli_layout(X) -> tuple[bool, str]:
     --------
     >>> from SALib.sample import sobol
     >>> prob = {"num_vars": 2, "names": ["a", "b"], "bounds": [[0, 1], [0, 1]]}
-    >>> saltelli_layout(sobol.sample(prob, 8, calc_second_order=False, seed=1))[0]
-    True
+    >>> X = sobol.sample(prob, 8, calc_second_order=False, seed=1)
+    >>> saltelli_layout(X)[0], saltelli_layout(X[:, ::-1])[0]
+    (True, True)
     >>> saltelli_layout(np.random.default_rng(1).random((16, 2)))[0]
     False
     """
-    X = np.asarray(X, dtype=float)
-    if X.ndim != 2 or X.shape[1] == 0:
-        return False, "no varying input"
-    n, d = X.shape
-    step = d + 2
-    if n % step:
-        return False, (
-            f"{n} runs are not a multiple of D + 2 = {step} (D = {d} varying inputs): not a "
-            "Saltelli design"
-        )
-    blocks = X.reshape(n // step, step, d)
-    A, B = blocks[:, 0, :], blocks[:, -1, :]
-    for i in range(d):
-        expect = A.copy()
-        expect[:, i] = B[:, i]
-        if not np.array_equal(blocks[:, 1 + i, :], expect):
-            return False, (
-                f"run {1 + i} of a block is not A with input {i + 1} taken from B: not a "
-                "Saltelli design (sampling sobol, lhs or random give no Sobol indices; use a "
-                "Saltelli design for them)"
-            )
-    if np.any(A == B):
-        return False, "A and B share values: a degenerate Saltelli design"
-    return True, f"Saltelli design: {n // step} base samples x (D + 2) = {n} runs"
+    order, why = saltelli_order(X)
+    return order is not None, why
 
 
 def sobol_indices(X, Y, names, *, seed: int = 0) -> SobolResult:
     """First-order and total Sobol indices (SALib) of ``Y`` over a Saltelli design ``X``."""
     from SALib.analyze import sobol
 
-    ok, why = saltelli_layout(X)
-    if not ok:
+    order, why = saltelli_order(X)
+    if order is None:
         return SobolResult(metric="", available=False, reason=why)
+    names = [names[k] for k in order]  # SALib's input i is the one row 1 + i takes from B
     Y = np.asarray(Y, dtype=float)
     if not np.all(np.isfinite(Y)):
         return SobolResult(
@@ -207,7 +231,7 @@ def sobol_indices(X, Y, names, *, seed: int = 0) -> SobolResult:
         )
     if np.ptp(Y) == 0:
         return SobolResult(metric="", available=False, reason="the metric is constant")
-    X = np.asarray(X, dtype=float)
+    X = np.asarray(X, dtype=float)[:, order]
     bounds = [[float(lo), float(hi)] for lo, hi in zip(X.min(0), X.max(0), strict=True)]
     problem = {"num_vars": len(names), "names": list(names), "bounds": bounds}
     with warnings.catch_warnings():

@@ -120,8 +120,9 @@ class CampaignSummary:
 def batches_for(spec: CampaignSpec, run_ids: Iterable[int], workers: int, size=None):
     """Consecutive run ids cut into batches of about :data:`BATCH_SECONDS` of work.
 
-    A batch never spans two (controller, condition) cells, and there are at least two
-    batches per worker when there are enough runs (so the workers finish together).
+    A batch never spans two (controller, condition) cells, and there are at least four
+    batches per worker when there are enough runs (so the workers finish close together:
+    with two batches each, one batch more for one worker costs a third of the wall time).
     """
     ids = sorted(int(i) for i in run_ids)
     if not ids:
@@ -129,7 +130,7 @@ def batches_for(spec: CampaignSpec, run_ids: Iterable[int], workers: int, size=N
     if size is None:
         per_run = spec.samples_per_run() * SECONDS_PER_SAMPLE + SECONDS_PER_RUN
         size = max(1, math.ceil(BATCH_SECONDS / per_run))
-        size = max(1, min(size, math.ceil(len(ids) / (2 * max(1, workers)))))
+        size = max(1, min(size, math.ceil(len(ids) / (4 * max(1, workers)))))
     out, current = [], [ids[0]]
     for i in ids[1:]:
         same_cell = i // spec.runs == current[0] // spec.runs
@@ -187,7 +188,7 @@ def _open_store(spec: CampaignSpec, out: Path, resume: bool) -> Store:
 # --- executors ------------------------------------------------------------------------------
 def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list]]:
     """``(batch, records)`` as each batch finishes, on a local executor."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, ThreadPoolExecutor, wait
+    from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
     from concurrent.futures.process import BrokenProcessPool
 
     from fahvctl.campaigns.execute import run_batch
@@ -198,15 +199,12 @@ def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list
         return
     todo = {tuple(b): 0 for b in batches}
     while todo:
-        if backend == "threads":
-            pool = ThreadPoolExecutor(max_workers=workers)
-        else:
-            pool = ProcessPoolExecutor(max_workers=workers)
-        broken = False
+        pool = ThreadPoolExecutor(workers) if backend == "threads" else _process_pool(workers)
+        broken = clean = False
         try:
             futures = {pool.submit(run_batch, spec.spec_json, list(b)): b for b in todo}
             pending = set(futures)
-            while pending:
+            while pending and not broken:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for fut in done:
                     batch = futures[fut]
@@ -217,16 +215,35 @@ def _local_results(spec, batches, workers, backend) -> Iterator[tuple[list, list
                         continue
                     del todo[batch]
                     yield list(batch), records
-                if broken:
-                    break
+            clean = not broken
         finally:
-            pool.shutdown(wait=not broken, cancel_futures=True)
+            # a broken pool, an error or an interrupt: do not wait for the batches in flight
+            pool.shutdown(wait=clean, cancel_futures=True)
         if broken:
             for batch in list(todo):
                 todo[batch] += 1
                 if todo[batch] >= MAX_ATTEMPTS:
                     del todo[batch]
                     yield list(batch), _died(spec, batch)
+
+
+def _process_pool(workers: int):
+    """A process pool whose workers fork from a clean server process (``forkserver``: no
+    thread of the driver is copied into them, so rebuilding a pool after a worker died
+    cannot deadlock; ``spawn`` where there is no fork). The server imports the run
+    machinery once, so a worker starts in milliseconds."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    methods = multiprocessing.get_all_start_methods()
+    if "forkserver" in methods:
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(
+            ["fahvctl.campaigns.execute", "fahvctl.sim.engine", "fahvctl.designs.registry"]
+        )
+    else:  # pragma: no cover - Windows, macOS without fork
+        ctx = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
 
 
 def _died(spec, batch) -> list:
@@ -253,6 +270,14 @@ def _died(spec, batch) -> list:
     return records
 
 
+def _check_scheduler(scheduler: str) -> None:
+    if scheduler != "local" and not scheduler.startswith(("tcp://", "tls://", "ucx://")):
+        raise InputError(
+            f"--scheduler: {scheduler!r} is not a scheduler address"
+            " (tcp://HOST:PORT, or 'local' for a LocalCluster)"
+        )
+
+
 def _dask_client(scheduler: str, workers: int):
     try:
         from distributed import Client, LocalCluster
@@ -270,11 +295,6 @@ def _dask_client(scheduler: str, workers: int):
             silence_logs=40,
         )
         return Client(cluster), cluster
-    if not scheduler.startswith(("tcp://", "tls://", "inproc://", "ucx://")):
-        raise InputError(
-            f"--scheduler: {scheduler!r} is not a scheduler address"
-            " (tcp://HOST:PORT, or 'local' for a LocalCluster)"
-        )
     try:
         return Client(scheduler, timeout=30), None
     except OSError as exc:
@@ -370,6 +390,8 @@ def run_campaign(
         raise InputError(f"backend must be one of {', '.join(BACKENDS)}, not {backend!r}")
     if backend == "dask" and not scheduler:
         scheduler = "local"
+    if scheduler:
+        _check_scheduler(scheduler)
     out = Path(out)
     store = _open_store(spec, out, resume)
     cpu0 = _time.process_time()

@@ -62,7 +62,8 @@ def register(sub) -> None:
     r.add_argument(
         "--scheduler", default=None, metavar="ADDRESS",
         help="tcp://HOST:PORT of a Dask scheduler, or 'local' to start a Dask LocalCluster"
-        " of --workers single-threaded workers (needs fahvctl[dask])",
+        " of --workers single-threaded workers, needs fahvctl[dask] (default: none, local"
+        " processes)",
     )  # fmt: skip
     r.add_argument(
         "--backend", choices=("processes", "threads", "serial"), default=None,

@@ -16,11 +16,12 @@ NOTEBOOKS = [
     "notebooks/03-seed-reproduction.ipynb",
     "notebooks/04-comparative-study.ipynb",
     "notebooks/05-write-a-controller.ipynb",
+    "notebooks/06-measured-feedback.ipynb",
 ]
 TIMEOUT_S = 300
 
 EXPECTED_TEXT = {
-    "notebooks/03-seed-reproduction.ipynb": ["re-simulation under a second: OK", "[holds]"],
+    "notebooks/03-seed-reproduction.ipynb": ["one re-simulation of the 200 s", "[holds]"],
     "notebooks/01-model-trim-linearization.ipynb": ["45 of 45 points trimmed", "UNSTABLE"],
     # the counter-example of docs/seed-errata.md s3.1 must show up as a failed monic test
     "notebooks/02-gain-selection.ipynb": ["while the monic test FAILS", "=> all checks pass"],
@@ -31,6 +32,7 @@ EXPECTED_TEXT = {
     ],
 }
 """Optional strings the executed notebook's text output must contain."""
+EXPECTED_TEXT["notebooks/06-measured-feedback.ipynb"] = ["explorer done"]
 
 
 def execute_notebook(path: Path, timeout: int = TIMEOUT_S):

@@ -8,13 +8,17 @@ paper's claims.
 
 A scenario file has ``[meta]`` (name, description), ``[maneuver]`` (the truth ``model``, the
 initial level trim, the prefiltered V and h steps, the prefilter's ``omega`` and ``zeta``,
-optionally ``prefilter = "second-order"`` or ``"fifth-order"``, and the duration ``t_final``),
+optionally ``prefilter = "second-order"`` or ``"fifth-order"``, optionally ``truth`` (the
+plant simulated, one of :data:`fahvctl.model.truth.TRUTHS`: ``"full"`` by default, or
+``"design-model"`` for matched-model verification), and the duration ``t_final``),
 an optional ``[simulation]`` table (``sample_time`` [s], ``record_every``), an optional
 ``[uncertainty]`` table of signed percentages applied to the truth model's coefficients (the
 controllers are designed on the nominal set), and optional ``[[faults]]`` entries (channel
 ``"Phi_c"``, ``"delta_e"`` or ``"both"``, and the fields of
 :class:`fahvctl.sim.actuators.Fault`, ``location`` included; each kind's required keys are
-``_FAULT_REQUIRED``). Files are read through :mod:`fahvctl.tomlfiles` (the one TOML
+``_FAULT_REQUIRED``), and an optional ``[sensors]`` table (what the controllers measure:
+:func:`fahvctl.sim.sensors.sensors_from_toml`; absent, every state is measured exactly). Files
+are read through :mod:`fahvctl.tomlfiles` (the one TOML
 path); errors are :class:`ScenarioError` (an :class:`fahvctl.errors.InputError`) naming the
 file, the key and the allowed range.
 """
@@ -28,6 +32,7 @@ from types import MappingProxyType
 from fahvctl import bounds
 from fahvctl.errors import InputError
 from fahvctl.model.parameters import VehicleParameters, load_parameters
+from fahvctl.model.truth import DEFAULT_TRUTH, truth_names, truth_parameters
 from fahvctl.sim.actuators import (
     FAULT_KINDS,
     FAULT_LOCATIONS,
@@ -36,6 +41,7 @@ from fahvctl.sim.actuators import (
     healthy_actuator,
 )
 from fahvctl.sim.references import Reference, prefilter_reference, smooth_prefilter_reference
+from fahvctl.sim.sensors import Sensors, sensors_from_toml
 from fahvctl.tomlfiles import TomlError, TomlFile, read_toml, suggest
 
 __all__ = [
@@ -96,6 +102,11 @@ class Scenario:
         Signed percent change of each truth-model coefficient.
     faults : tuple of (str, Fault)
         ``(channel, fault)`` pairs.
+    truth : str
+        The plant simulated (:mod:`fahvctl.model.truth`): ``"full"`` or ``"design-model"``.
+    sensors : Sensors or None
+        What the controllers measure (None: every state exactly,
+        :func:`fahvctl.sim.sensors.ideal_sensors`).
     origin, sha256 : str
         File read and its digest.
     """
@@ -115,6 +126,8 @@ class Scenario:
     record_every: int = 10
     uncertainty: MappingProxyType = dataclasses.field(default_factory=lambda: MappingProxyType({}))
     faults: tuple = ()
+    truth: str = DEFAULT_TRUTH
+    sensors: Sensors | None = None
     origin: str = ""
     sha256: str = ""
 
@@ -123,13 +136,14 @@ class Scenario:
         return load_parameters(self.model)
 
     def truth_parameters(self) -> VehicleParameters:
-        """The simulated plant: the nominal set with the uncertainty applied."""
+        """The simulated plant: the nominal set with the uncertainty applied, as the
+        :attr:`truth` model."""
         base = self.nominal_parameters()
-        if not self.uncertainty:
-            return base
-        return base.with_values(
-            **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
-        )
+        if self.uncertainty:
+            base = base.with_values(
+                **{k: base[k] * (1.0 + pct / 100.0) for k, pct in self.uncertainty.items()}
+            )
+        return truth_parameters(base, self.truth)
 
     def __post_init__(self):
         if self.prefilter not in PREFILTERS:
@@ -138,6 +152,8 @@ class Scenario:
             raise ValueError("t_final and sample_time must be positive")
         if int(self.record_every) != self.record_every or self.record_every < 1:
             raise ValueError("record_every must be a positive integer")
+        if self.truth not in truth_names():
+            raise ValueError(f"truth must be one of {truth_names()}, not {self.truth!r}")
 
     def reference(self) -> Reference:
         """The prefiltered V and h reference (:data:`PREFILTERS`)."""
@@ -203,6 +219,7 @@ class Scenario:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["uncertainty"] = dict(self.uncertainty)
         d["faults"] = [{"channel": c, **f.as_dict()} for c, f in self.faults]
+        d["sensors"] = None if self.sensors is None else self.sensors.as_dict()
         return d
 
 
@@ -301,11 +318,11 @@ def load_scenario(source: str | Path) -> Scenario:
             )
     doc = read_toml(path, what="scenario", error_type=ScenarioError)
     data = doc.data
-    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults"))
+    doc.check_keys("", ("meta", "maneuver", "simulation", "uncertainty", "faults", "sensors"))
     meta = doc.section("meta", required=False)
     doc.string("meta", "name")
     doc.section("maneuver")
-    doc.check_keys("maneuver", [*_MANEUVER, "prefilter"])
+    doc.check_keys("maneuver", [*_MANEUVER, "prefilter", "truth"])
     values = {}
     ranges = {
         "velocity": bounds.VELOCITY,
@@ -323,6 +340,8 @@ def load_scenario(source: str | Path) -> Scenario:
             values[key] = doc.number("maneuver", key, **ranges[key])
     if doc.has("maneuver.prefilter"):
         values["prefilter"] = doc.choice("maneuver", "prefilter", PREFILTERS)
+    if doc.has("maneuver.truth"):
+        values["truth"] = doc.choice("maneuver", "truth", truth_names())
     if doc.section("simulation", required=False):
         doc.check_keys("simulation", _SIMULATION)
     if doc.has("simulation.sample_time"):
@@ -377,6 +396,12 @@ def load_scenario(source: str | Path) -> Scenario:
             faults.append((channel, Fault(kind=kind, **fields)))
         except ValueError as exc:
             raise doc.error(where, str(exc)) from None
+    if doc.has("sensors"):
+        values["sensors"] = sensors_from_toml(doc)
+        try:
+            values["sensors"].table(values.get("sample_time", _DEFAULT_SAMPLE_TIME))
+        except ValueError as exc:
+            raise doc.error("sensors", str(exc)) from None
     try:
         base = load_parameters(values["model"])
     except InputError as exc:

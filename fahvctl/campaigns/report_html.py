@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fahvctl.campaigns import analysis, envelope, export, plots, sensitivity
+from fahvctl.campaigns import analysis, envelope, export, plots, requirements, sensitivity
 from fahvctl.provenance import jsonable
 
 __all__ = ["KEY_METRICS", "MAX_CERTIFIED_POINTS", "CampaignReport", "build_report", "write_report"]
@@ -94,6 +94,8 @@ class CampaignReport:
     certification_note: str
     meta: dict
     provenance: dict
+    requirements: tuple = ()
+    met: list = dataclasses.field(default_factory=list)
 
     def as_dict(self) -> dict:
         """JSON-ready summary (``analysis.json``)."""
@@ -112,6 +114,8 @@ class CampaignReport:
                 "certification_note": self.certification_note,
                 "meta": {k: v for k, v in self.meta.items() if k != "provenance_json"},
                 "provenance": self.provenance,
+                "requirements": [r.text() for r in self.requirements],
+                "met": [dataclasses.asdict(m) for m in self.met],
             }
         )
 
@@ -153,6 +157,7 @@ def build_report(
     worst: int = 10,
     certify: bool = True,
     progress: bool = False,
+    require: tuple = (),
 ) -> CampaignReport:
     """Analyse a run table.
 
@@ -169,6 +174,9 @@ def build_report(
         Certify each grid point (trim checks, LQR and LMI). Default True.
     progress : bool, optional
         tqdm on stderr during the certification.
+    require : tuple of Requirement, optional
+        Requirements on the metrics (:mod:`fahvctl.campaigns.requirements`); the report then
+        also gives the rate of completed runs that meet them.
 
     Returns
     -------
@@ -183,6 +191,7 @@ def build_report(
             f"--metric {metric!r}: not a metric of this campaign (allowed: "
             f"{', '.join(analysis.metric_names(table)) or 'none'})"
         )
+    met = requirements.requirement_stats(table, require) if require else []
     metric = analysis.key_metric(table, metric)
     spec = analysis.spec_of(table)
     points = envelope.grid_points(table)
@@ -218,7 +227,16 @@ def build_report(
         certifications=certs,
         certification_note=note,
         meta=dict(table.meta or {}),
-        provenance=provenance({"metric": metric, "worst": worst, "certify": certify}),
+        provenance=provenance(
+            {
+                "metric": metric,
+                "worst": worst,
+                "certify": certify,
+                "require": [r.text() for r in require],
+            }
+        ),
+        requirements=tuple(require),
+        met=met,
     )
 
 
@@ -295,6 +313,34 @@ def render_html(rep: CampaignReport, table) -> str:
                      sc.get("error", 0), s.rate, s.ci[0], s.ci[1]])  # fmt: skip
     parts.append(_table(["controller", "scenario", "runs", "ok", "diverged", "error",
                          "rate", "95 % low", "95 % high"], rows, left=2))  # fmt: skip
+    if rep.requirements:
+        texts = [r.text() for r in rep.requirements]
+        parts.append(
+            "<h3>Completed and within the requirements</h3><p>A completed run meets the "
+            "requirements when every one of "
+            + ", ".join(f"<code>{html.escape(t)}</code>" for t in texts)
+            + " holds (a non-finite value fails). The last columns count the completed runs "
+            "that fail each requirement.</p>"
+        )
+        rows = [
+            [m.controller, m.scenario, m.n, m.completed, m.met, m.rate, m.ci[0], m.ci[1],
+             *(m.failed_by[t] for t in texts)]
+            for m in rep.met
+        ]  # fmt: skip
+        parts.append(
+            _table(
+                ["controller", "scenario", "runs", "completed", "met", "rate", "95 % low",
+                 "95 % high", *(f"fail {t}" for t in texts)],
+                rows,
+                left=2,
+            )
+        )  # fmt: skip
+    else:
+        parts.append(
+            "<p>No requirements were given: completion says nothing of tracking quality "
+            "(a completed run may still miss its command widely; see the percentiles below, "
+            "or report with <code>--require</code>).</p>"
+        )
     if rep.choices:
         names = list(rep.choices[0].choices)
         ctrls = list(dict.fromkeys(c.controller for c in rep.choices))

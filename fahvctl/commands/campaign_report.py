@@ -49,6 +49,15 @@ def register(campaign_sub) -> None:
         help="skip the certification of each grid point (trim checks, LQR and LMI designs; "
         "about 3 s per point)",
     )
+    p.add_argument(
+        "--require",
+        action="append",
+        default=[],
+        metavar="REQ",
+        help="a requirement on a metric, METRIC<=LIMIT, METRIC>=LIMIT or |METRIC|<=LIMIT "
+        "(repeatable); the report then gives the rate of completed runs that meet them all "
+        "(default: none, completion only)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run_report)
 
@@ -56,8 +65,10 @@ def register(campaign_sub) -> None:
 def run_report(args) -> int:
     """Load the store, write the report folder, print its paths and the success rates."""
     from fahvctl.campaigns.report_html import write_report
+    from fahvctl.campaigns.requirements import parse_requirement
     from fahvctl.campaigns.store import load_table
 
+    require = tuple(parse_requirement(r) for r in args.require)  # checked before any work
     table = load_table(args.dir)  # a missing, truncated or corrupt store: InputError, exit 2
     paths = write_report(
         table,
@@ -67,6 +78,7 @@ def run_report(args) -> int:
         metric=args.metric,
         worst=args.worst,
         certify=not args.no_certify,
+        require=require,
         progress=not args.no_progress and sys.stderr.isatty(),
     )
     rep = paths["report"]
@@ -74,6 +86,11 @@ def run_report(args) -> int:
         print(
             f"{s.controller:>12} {s.scenario:<20} {s.successes:>5}/{s.n:<5} ok  rate "
             f"{s.rate:.3f}  95 % CI [{s.ci[0]:.3f}, {s.ci[1]:.3f}]"
+        )
+    for m in rep.met:
+        print(
+            f"{m.controller:>12} {m.scenario:<20} {m.met:>5}/{m.n:<5} met  rate "
+            f"{m.rate:.3f}  95 % CI [{m.ci[0]:.3f}, {m.ci[1]:.3f}]"
         )
     for key in ("html", "csv", "parquet"):
         print(paths[key])

@@ -114,6 +114,21 @@ BUILTIN: Mapping[str, DesignEntry] = MappingProxyType(
                 "wang2013",
             ),
             _entry(
+                "afts-smc-ftc",
+                "fahvctl.designs.ftc:create_smc_ftc",
+                "the seed's SMC with fault detection, isolation and estimation; options "
+                "reconfigure (False: passive, the paper's commands), estimator, noise_std, "
+                "noise_seed, sample_time",
+                "wang2013",
+            ),
+            _entry(
+                "lqr-ftc",
+                "fahvctl.designs.ftc:create_lqr_ftc",
+                "the LQR with fault detection, isolation and estimation; options reconfigure, "
+                "estimator, noise_std, noise_seed, sample_time",
+                "lqr",
+            ),
+            _entry(
                 "linear-smc",
                 "fahvctl.designs.ablations:create_linear",
                 "ablation: afts-smc-trim with linear sliding surfaces",

@@ -58,6 +58,10 @@ def register(sub) -> None:
     )
     t.set_defaults(func=run_sample_time)
 
+    from fahvctl.commands.study_fdi import register as register_fdi  # issue 13
+
+    register_fdi(studies)
+
 
 def _common(p, sample_time: bool = True) -> None:
     from fahvctl.designs.smc_design import builtin_designs

@@ -19,7 +19,7 @@ Per sample ``k`` (both channels, ``i = 1`` for ``Phi_c``, ``2`` for ``delta_e``)
 
 A discrete update ``x+ = f(x)`` is written for the engine's forward Euler as
 ``dx = (f(x) - x) / T``; the block checks the actual period against its ``T`` and raises
-``fdi_T_mismatch`` when they differ.
+``fdi_T_mismatch`` when they differ (its memory is then wrong, and it stops compensating).
 
 Noise stand-in: until the engine's sensor block is available the block can add seeded,
 counter-based Gaussian noise to ``y`` before anything uses it (:func:`measure`); the same
@@ -101,7 +101,7 @@ S_SUMS = 67  # 2 x N_SUMS isolation sums
 S_KIND = 79  # 2 decisions (fault codes, or pending / ambiguous)
 S_T_KIND = 81  # 2 times of the latest decision change [s]
 S_KIND_PARAM = 83  # 2 fitted parameters of the decided kind
-S_T_MISMATCH = 85  # 1 when the engine's period differs from F_T
+S_T_MISMATCH = 85  # nonzero once the engine's period differed from F_T
 S_BLOCK = 86  # per channel: samples in the open block, its sum of u, its sum of m
 S_EBLOCK = 92  # the same, always open, for the RLS estimator
 N_FDI_STATES = 98
@@ -390,7 +390,9 @@ def fdi_step(t, zf, y, p, dzf, out, u_law, diag):
     for c in range(2):
         u = u_law[c]
         kind = new[S_KIND + c]
-        if p[F_RECONFIGURE] != 0.0 and (kind == FAULT_LOSS_OF_EFFECTIVENESS or kind == FAULT_BIAS):
+        isolated = kind == FAULT_LOSS_OF_EFFECTIVENESS or kind == FAULT_BIAS
+        # a period other than F_T corrupts the block's memory: it then never compensates
+        if p[F_RECONFIGURE] != 0.0 and isolated and new[S_T_MISMATCH] == 0.0:
             if p[F_ESTIMATOR] == 2.0:  # the isolation's fit of the decided kind
                 if kind == FAULT_LOSS_OF_EFFECTIVENESS:
                     e_hat = new[S_KIND_PARAM + c]

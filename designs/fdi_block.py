@@ -21,9 +21,11 @@ A discrete update ``x+ = f(x)`` is written for the engine's forward Euler as
 ``dx = (f(x) - x) / T``; the block checks the actual period against its ``T`` and raises
 ``fdi_T_mismatch`` when they differ (its memory is then wrong, and it stops compensating).
 
-Noise stand-in: until the engine's sensor block is available the block can add seeded,
-counter-based Gaussian noise to ``y`` before anything uses it (:func:`measure`); the same
-noisy ``y`` then feeds the base law too, as a sensor would.
+Measurement noise comes from the engine's sensor block (:mod:`fahvctl.sim.sensors`); the
+block's tuning only states the noise it is designed for. A state the sensors do not measure
+(NaN in ``y``) is replaced, in the block's model only, by its trim value (the elastic states
+of :func:`fahvctl.sim.sensors.flight_sensors`): their contribution to the pitch moment then
+goes into the residual as model error.
 """
 
 from __future__ import annotations
@@ -59,8 +61,8 @@ _JIT = {"cache": True, "error_model": "numpy"}
 
 # ---- parameter layout (the block's own parameters start the controller's vector) ----
 F_T = 0  # sample time [s]
-F_NOISE_SEED = 1  # < 0: no added noise
-F_NOISE = 2  # 13 standard deviations of the added measurement noise [state units]
+F_UNUSED = 1  # (reserved)
+F_XTRIM = 2  # 13 trim states: stand-ins for the states the sensors do not measure
 F_UMIN = 15  # 2 lower input limits
 F_UMAX = 17  # 2 upper input limits
 F_AD = 19  # engine A_d, 4 row-major
@@ -160,36 +162,11 @@ def initial_state(p_fdi: np.ndarray, trim_states: np.ndarray, trim_inputs: np.nd
 
 
 @njit(**_JIT)
-def _gauss(seed, k, j):
-    """Standard normal number from the counter (seed, sample k, channel j): splitmix64 and
-    Box-Muller; reproducible, and independent of threads."""
-    s = (np.uint64(seed) * np.uint64(0x9E3779B97F4A7C15)) ^ (
-        np.uint64(k) * np.uint64(0xBF58476D1CE4E5B9)
-    )
-    s = s ^ (np.uint64(j) * np.uint64(0x94D049BB133111EB))
-    out = np.empty(2)
-    for i in range(2):
-        s = s + np.uint64(0x9E3779B97F4A7C15)
-        x = s
-        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        x = x ^ (x >> np.uint64(31))
-        out[i] = (np.float64(x >> np.uint64(11)) + 0.5) / 9007199254740992.0
-    return math.sqrt(-2.0 * math.log(out[0])) * math.cos(2.0 * math.pi * out[1])
-
-
-@njit(**_JIT)
-def measure(t, y, p, ym):
-    """Copy ``y`` into ``ym``, with the block's stand-in sensor noise when it is on."""
-    seed = p[F_NOISE_SEED]
-    if seed < 0.0:
-        for i in range(13):
-            ym[i] = y[i]
-        return
-    k = int(round(t / p[F_T]))
+def fill_unmeasured(y, p, out):
+    """Copy ``y`` into ``out``, with each unmeasured (NaN) state replaced by its trim value."""
     for i in range(13):
-        sd = p[F_NOISE + i]
-        ym[i] = y[i] + (sd * _gauss(int(seed), k, i) if sd > 0.0 else 0.0)
+        v = y[i]
+        out[i] = p[F_XTRIM + i] if math.isnan(v) else v
 
 
 @njit(**_JIT)
@@ -254,7 +231,7 @@ def fdi_step(t, zf, y, p, dzf, out, u_law, diag):
     zf : ndarray, shape (N_FDI_STATES,)
         The block's state (read only).
     y : ndarray, shape (13,)
-        Measured state (after :func:`measure`).
+        Measured state, unmeasured entries filled (:func:`fill_unmeasured`).
     p : ndarray
         The block's parameters followed by the vehicle vector at :data:`F_VEHICLE`.
     dzf : ndarray, shape (N_FDI_STATES,)

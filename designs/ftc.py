@@ -66,9 +66,9 @@ _NOUT_LQR = _NO_LQR + blk.N_FDI_DIAGNOSTICS
 
 
 def _smc_ftc_py(t, z, y, r, p, dz, out):
+    smc_law.smc_evaluate(z[:_NB_SMC], y, r, p[P_BASE:], dz[:_NB_SMC], out[:_NO_SMC])
     ym = np.empty(13)
-    blk.measure(t, y, p, ym)
-    smc_law.smc_evaluate(z[:_NB_SMC], ym, r, p[P_BASE:], dz[:_NB_SMC], out[:_NO_SMC])
+    blk.fill_unmeasured(y, p, ym)
     u_law = out[:N_COMMANDS].copy()
     blk.fdi_step(
         t, z[_NB_SMC:_NZ_SMC], ym, p, dz[_NB_SMC:_NZ_SMC], out[:N_COMMANDS], u_law,
@@ -77,9 +77,9 @@ def _smc_ftc_py(t, z, y, r, p, dz, out):
 
 
 def _lqr_ftc_py(t, z, y, r, p, dz, out):
+    statefeedback.update(t, z[:_NB_LQR], y, r, p[P_BASE:], dz[:_NB_LQR], out[:_NO_LQR])
     ym = np.empty(13)
-    blk.measure(t, y, p, ym)
-    statefeedback.update(t, z[:_NB_LQR], ym, r, p[P_BASE:], dz[:_NB_LQR], out[:_NO_LQR])
+    blk.fill_unmeasured(y, p, ym)
     u_law = out[:N_COMMANDS].copy()
     blk.fdi_step(
         t, z[_NB_LQR:_NZ_LQR], ym, p, dz[_NB_LQR:_NZ_LQR], out[:N_COMMANDS], u_law,
@@ -101,10 +101,7 @@ class FDITuning:
         Controller period [s]; must equal the simulation's.
     noise_std : Sequence of float
         Standard deviation of the measurement noise on each of the 13 states [state units]
-        that the residuals are designed for (and that the stand-in noise adds when
-        ``noise_seed >= 0``).
-    noise_seed : int
-        Seed of the stand-in noise; -1 adds none (use the engine's sensor block instead).
+        that the residuals are designed for (the engine's sensor block adds the noise).
     residual_floor : tuple of float
         Model-error standard deviation added to the noise's in each channel's residual
         [-, rad].
@@ -140,7 +137,6 @@ class FDITuning:
 
     sample_time: float = 1e-3
     noise_std: Sequence = (0.0,) * 13
-    noise_seed: int = -1
     residual_floor: tuple = (2e-3, 2e-3)
     min_shift: tuple = (0.02, 0.01)
     false_alarms_per_hour: float = 0.01
@@ -217,8 +213,7 @@ def fdi_parameters(trim_point: TrimPoint, tuning: FDITuning, *, reconfigure: boo
     h = np.array([cusum_threshold(n, tuning.false_alarms_per_hour, T) for n in nu])
     p = np.zeros(blk.N_FDI_PARAMETERS)
     p[blk.F_T] = T
-    p[blk.F_NOISE_SEED] = float(tuning.noise_seed)
-    p[blk.F_NOISE : blk.F_NOISE + 13] = tuning.noise_std
+    p[blk.F_XTRIM : blk.F_XTRIM + 13] = trim_point.states
     p[blk.F_UMIN : blk.F_UMIN + 2] = (prm["Phi_min"], prm["delta_e_min"])
     p[blk.F_UMAX : blk.F_UMAX + 2] = (prm["Phi_max"], prm["delta_e_max"])
     p[blk.F_AD : blk.F_AD + 4] = a_d
@@ -294,6 +289,7 @@ def ftc_controller(
     assert p_fdi.size == P_BASE
     z_fdi = blk.initial_state(p_fdi, np.asarray(trim_point.states), np.asarray(trim_point.inputs))
     provenance = dict(base.provenance)
+    provenance["sample_time"] = tuning.sample_time  # the engine refuses another period
     provenance["fdi"] = {
         "block": "fahvctl.designs.fdi_block (CUSUM detection, GLR isolation, RLS and KF)",
         "reconfigure": bool(reconfigure),
@@ -313,10 +309,21 @@ def ftc_controller(
     )
 
 
-def _tuning(sample_time, noise_std, noise_seed, false_alarms_per_hour) -> FDITuning:
-    kw = {"sample_time": float(sample_time), "noise_seed": int(noise_seed)}
+def noise_std_of(noise) -> tuple[float, ...]:
+    """The 13 noise standard deviations of a :class:`~fahvctl.sim.sensors.Sensors` or of a
+    sequence of 13 numbers (an unmeasured state counts as noise-free: the block fills it)."""
+    channels = getattr(noise, "channels", None)
+    if channels is None:
+        return tuple(float(v) for v in noise)
+    from fahvctl.model.physics import STATE_NAMES
+
+    return tuple(float(channels[n].noise_std) if n in channels else 0.0 for n in STATE_NAMES)
+
+
+def _tuning(sample_time, noise_std, false_alarms_per_hour) -> FDITuning:
+    kw = {"sample_time": float(sample_time)}
     if noise_std is not None:
-        kw["noise_std"] = tuple(noise_std)
+        kw["noise_std"] = noise_std_of(noise_std)
     if false_alarms_per_hour is not None:
         kw["false_alarms_per_hour"] = float(false_alarms_per_hour)
     return FDITuning(**kw)
@@ -329,8 +336,7 @@ def create_smc_ftc(
     reconfigure: bool = True,
     estimator: str = "isolation",
     sample_time: float = 1e-3,
-    noise_std: Sequence | None = None,
-    noise_seed: int = -1,
+    noise_std=None,
     false_alarms_per_hour: float | None = None,
     chain_offset: str = "none",
 ) -> Controller:
@@ -348,10 +354,9 @@ def create_smc_ftc(
         Estimate used to compensate (:data:`ESTIMATORS`).
     sample_time : float, optional
         Controller period [s]; must equal the simulation's.
-    noise_std : sequence of 13 float, optional
-        Measurement noise the residuals are designed for [state units].
-    noise_seed : int, optional
-        >= 0 adds that noise (seeded stand-in for the sensor block); -1 none.
+    noise_std : Sensors or sequence of 13 float, optional
+        Measurement noise the residuals are designed for [state units]: the sensor block
+        the controller will fly with, or the 13 standard deviations (default none).
     false_alarms_per_hour : float, optional
         Target of the CUSUM threshold (default 0.01 per channel).
     chain_offset : {"none", "trim"}, optional
@@ -366,7 +371,7 @@ def create_smc_ftc(
     base = smc_controller(
         "wang2013" if design is None else design, trim_point, chain_offset=chain_offset
     )
-    tuning = _tuning(sample_time, noise_std, noise_seed, false_alarms_per_hour)
+    tuning = _tuning(sample_time, noise_std, false_alarms_per_hour)
     name = "afts-smc-" + ("ftc" if reconfigure else "fdi")
     return ftc_controller(
         base, trim_point, tuning=tuning, reconfigure=reconfigure, estimator=estimator, name=name
@@ -380,8 +385,7 @@ def create_lqr_ftc(
     reconfigure: bool = True,
     estimator: str = "isolation",
     sample_time: float = 1e-3,
-    noise_std: Sequence | None = None,
-    noise_seed: int = -1,
+    noise_std=None,
     false_alarms_per_hour: float | None = None,
 ) -> Controller:
     """Registry factory (``"lqr-ftc"``): the LQR with the FDI block.
@@ -392,7 +396,7 @@ def create_lqr_ftc(
         Design trim.
     design : str, optional
         LQR design file (default ``"lqr"``).
-    reconfigure, estimator, sample_time, noise_std, noise_seed, false_alarms_per_hour
+    reconfigure, estimator, sample_time, noise_std, false_alarms_per_hour
         See :func:`create_smc_ftc`.
 
     Returns
@@ -402,7 +406,7 @@ def create_lqr_ftc(
     from fahvctl.designs.lqr import lqr_controller
 
     base = lqr_controller(trim_point, "lqr" if design is None else design)
-    tuning = _tuning(sample_time, noise_std, noise_seed, false_alarms_per_hour)
+    tuning = _tuning(sample_time, noise_std, false_alarms_per_hour)
     name = "lqr-" + ("ftc" if reconfigure else "fdi")
     return ftc_controller(
         base, trim_point, tuning=tuning, reconfigure=reconfigure, estimator=estimator, name=name

@@ -136,14 +136,14 @@ BUILTIN: Mapping[str, DesignEntry] = MappingProxyType(
                 "fahvctl.designs.ftc:create_smc_ftc",
                 "the seed's SMC with fault detection, isolation and estimation; options "
                 "reconfigure (False: passive, the paper's commands), estimator, noise_std, "
-                "noise_seed, sample_time",
+                "sample_time",
                 "wang2013",
             ),
             _entry(
                 "lqr-ftc",
                 "fahvctl.designs.ftc:create_lqr_ftc",
                 "the LQR with fault detection, isolation and estimation; options reconfigure, "
-                "estimator, noise_std, noise_seed, sample_time",
+                "estimator, noise_std, sample_time",
                 "lqr",
             ),
             _entry(

@@ -24,7 +24,7 @@ from fahvctl.sim.actuators import Fault, healthy_actuator
 from fahvctl.sim.controllers import Controller
 from fahvctl.sim.references import prefilter_reference
 from fahvctl.sim.signals import FAULT_BIAS, FAULT_FLOAT, FAULT_LOSS_OF_EFFECTIVENESS, FAULT_STUCK
-from fahvctl.studies.fdi import STUDY_NOISE
+from fahvctl.studies.fdi import STUDY_NOISE, study_sensors
 
 T = 1e-3
 
@@ -57,7 +57,7 @@ def _final(res, name):
 def test_the_controller_sees_the_same_inputs_until_the_onset_and_nothing_of_the_actuator(
     flexible, trim_point
 ):
-    inner = ftc.create_lqr_ftc(trim_point, noise_std=STUDY_NOISE, noise_seed=3)
+    inner = ftc.create_lqr_ftc(trim_point, noise_std=STUDY_NOISE)
     # nothing that describes a fault can be passed to the factories
     for factory in (ftc.create_lqr_ftc, ftc.create_smc_ftc, ftc.ftc_controller):
         names = set(inspect.signature(factory).parameters)
@@ -80,7 +80,7 @@ def test_the_controller_sees_the_same_inputs_until_the_onset_and_nothing_of_the_
         ctrl = recording_controller(log)
         res = fc.simulate(
             flexible, ctrl, _reference(), x0=trim_point, t_final=0.3, sample_time=T,
-            actuator=act,
+            actuator=act, sensors=study_sensors(3),
         )  # fmt: skip
         assert res.success
         runs[label] = log
@@ -225,11 +225,10 @@ def test_isolation_fits_each_kind_best_and_recovers_its_parameter(kind, applied,
 
 
 def _run(flexible, trim_point, act, t_final, reference=None, **options):
-    ctrl = fc.designs.create("lqr-ftc", trim_point, noise_std=STUDY_NOISE, noise_seed=11,
-                             **options)  # fmt: skip
+    ctrl = fc.designs.create("lqr-ftc", trim_point, noise_std=STUDY_NOISE, **options)
     res = fc.simulate(
         flexible, ctrl, reference or _reference(), x0=trim_point, t_final=t_final,
-        sample_time=T, actuator=act, record_every=100,
+        sample_time=T, actuator=act, sensors=study_sensors(11), record_every=100,
     )  # fmt: skip
     assert res.success, res.message
     return res
@@ -283,12 +282,33 @@ def test_a_stuck_elevator_at_the_trim_deflection_is_not_seen_in_steady_cruise(
     assert _final(res, "cusum_pos_delta_e") == _final(res, "cusum_neg_delta_e") == 0.0
 
 
-def test_the_block_flags_a_sample_time_it_was_not_designed_for(flexible, trim_point):
+def test_a_sample_time_the_block_was_not_designed_for_is_refused_or_flagged(flexible, trim_point):
     ctrl = fc.designs.create("lqr-ftc", trim_point, sample_time=2e-3)
-    res = fc.simulate(flexible, ctrl, _reference(), x0=trim_point, t_final=0.05, sample_time=T)
-    # with the wrong period the forward-Euler copy of the flag is not exactly 1: any nonzero
-    # value disables the compensation
+    with pytest.raises(ValueError, match="was built for sample_time"):
+        fc.simulate(flexible, ctrl, _reference(), x0=trim_point, t_final=0.05, sample_time=T)
+    # without the engine's check (a controller whose provenance lost it), the block itself
+    # notices: the forward-Euler copy of its flag is then nonzero (not exactly 1), and any
+    # nonzero value disables the compensation
+    bare = dataclasses.replace(ctrl, provenance={})
+    res = fc.simulate(flexible, bare, _reference(), x0=trim_point, t_final=0.05, sample_time=T)
     assert _final(res, "fdi_T_mismatch") != 0.0
+
+
+def test_unmeasured_states_are_filled_from_the_trim_in_the_block_only(flexible, trim_point):
+    from fahvctl.sim.sensors import flight_sensors
+
+    # the flight set does not measure the elastic states; the SMC does not use them
+    ctrl = fc.designs.create(
+        "afts-smc-ftc", trim_point, noise_std=flight_sensors(), reconfigure=False
+    )
+    act = _faulted(flexible, "Phi_c", Fault(kind="bias", t_fault=1.0, bias=-0.05))
+    res = fc.simulate(
+        flexible, ctrl, _reference(), x0=trim_point, t_final=2.0, sample_time=T,
+        actuator=act, sensors=flight_sensors(seed=4), record_every=100,
+    )  # fmt: skip
+    assert res.success, res.message
+    assert _final(res, "alarm_Phi_c") == 1.0 and _final(res, "t_alarm_Phi_c") >= 1.0
+    assert _final(res, "alarm_delta_e") == 0.0
 
 
 def test_registry_options_and_bad_estimator(trim_point):

@@ -7,9 +7,9 @@ four controllers: the SMC and the LQR, each passive (the base law's commands, wi
 only monitoring) and active (reconfigured by the estimated effectiveness and bias). Fault-free
 seeded runs of the passive controllers give the false-alarm rate.
 
-All runs use the block's seeded stand-in measurement noise (:data:`STUDY_NOISE`), since the
-engine's sensor block is not yet there, and :func:`fahvctl.simulate_many` with the thread
-backend (the campaign machinery is not used).
+All runs measure every state through the engine's sensor block with seeded white noise of
+:data:`STUDY_NOISE` (:func:`study_sensors`), and run in :func:`fahvctl.simulate_many` with the
+thread backend (the campaign machinery is not used).
 
 :func:`run_study` returns a JSON-ready document; :func:`write_study` writes it with the
 figures and the report.
@@ -30,11 +30,27 @@ from fahvctl.model.signals import X_H, X_V
 from fahvctl.sim.actuators import Fault, healthy_actuator
 from fahvctl.sim.signals import R_H_D, R_V_D
 
-__all__ = ["STUDY_NOISE", "FDICase", "fdi_cases", "run_study", "write_study"]
+__all__ = ["STUDY_NOISE", "study_sensors", "FDICase", "fdi_cases", "run_study", "write_study"]
 
 STUDY_NOISE = (0.1, 1e-5, 0.5, 1e-5, 1e-5, 1e-5, 1e-4, 1e-5, 1e-4, 1e-5, 1e-4, 1e-4, 1e-4)
-"""Standard deviations of the stand-in measurement noise on the 13 states [ft/s, rad, ft,
-rad, rad/s, -, 1/s, -, 1/s, -, 1/s, -, 1/s]: illustrative values, not a sensor data sheet."""
+"""Standard deviations of the study's measurement noise on the 13 states [ft/s, rad, ft,
+rad, rad/s, -, 1/s, -, 1/s, -, 1/s, -, 1/s]: illustrative values, not a sensor data sheet
+(every state is measured, since the LQR feeds back all 13)."""
+
+
+def study_sensors(seed: int):
+    """The study's sensor block: every state measured with :data:`STUDY_NOISE`, seeded."""
+    from fahvctl.model.physics import STATE_NAMES
+    from fahvctl.sim.sensors import SensorChannel, Sensors
+
+    pairs = zip(STATE_NAMES, STUDY_NOISE, strict=True)
+    return Sensors(
+        channels={n: SensorChannel(noise_std=s) for n, s in pairs},
+        seed=seed,
+        name="fdi-study",
+        source="illustrative (fahvctl.studies.fdi.STUDY_NOISE, docs/fdi.md s1)",
+    )
+
 
 _TRIM = {"chain_offset": "trim"}
 CONTROLLERS = (
@@ -151,7 +167,7 @@ def fdi_cases() -> tuple[FDICase, ...]:
     )
 
 
-def _build(trim_point, registry_name, reconfigure, options, seed, sample_time):
+def _build(trim_point, registry_name, reconfigure, options, sample_time):
     from fahvctl.designs import create
 
     return create(
@@ -160,7 +176,6 @@ def _build(trim_point, registry_name, reconfigure, options, seed, sample_time):
         reconfigure=reconfigure,
         sample_time=sample_time,
         noise_std=STUDY_NOISE,
-        noise_seed=seed,
         **options,
     )
 
@@ -330,7 +345,7 @@ def run_study(
     configs, keys = [], []
     for i, case in enumerate(cases):
         for label, reg, reconf, opts in CONTROLLERS:
-            ctrl = _build(tp, reg, reconf, opts, seed=1000 + i, sample_time=sample_time)
+            ctrl = _build(tp, reg, reconf, opts, sample_time=sample_time)
             configs.append(
                 {
                     "plant_params": params,
@@ -340,6 +355,7 @@ def run_study(
                     "t_final": t_final,
                     "sample_time": sample_time,
                     "actuator": _actuator(params, case),
+                    "sensors": study_sensors(1000 + i),
                     "record_every": 50,
                 }
             )
@@ -349,7 +365,7 @@ def run_study(
         for label, reg, reconf, opts in CONTROLLERS:
             if reconf:
                 continue
-            ctrl = _build(tp, reg, False, opts, seed=j, sample_time=sample_time)
+            ctrl = _build(tp, reg, False, opts, sample_time=sample_time)
             configs.append(
                 {
                     "plant_params": params,
@@ -359,6 +375,7 @@ def run_study(
                     "t_final": false_alarm_t_final,
                     "sample_time": sample_time,
                     "actuator": healthy_actuator(params),
+                    "sensors": study_sensors(j),
                     "record_every": 500,
                 }
             )
@@ -574,9 +591,10 @@ def _report(doc: dict, figures: list[str], command: str) -> str:
         "",
         f"Command: `{command}`",
         "",
-        "Noise: the FDI block's seeded stand-in measurement noise (illustrative standard "
-        f"deviations {list(STUDY_NOISE)} on the 13 states); statistics from seeded runs of "
-        "`fahvctl.simulate_many` (thread backend), not the campaign machinery.",
+        "Sensors: every state measured through the engine's sensor block with seeded white "
+        f"noise (illustrative standard deviations {list(STUDY_NOISE)} on the 13 states); "
+        "statistics from seeded runs of `fahvctl.simulate_many` (thread backend), not the "
+        "campaign machinery.",
         "",
         f"Derived tuning: {json.dumps(doc['tuning']['derived'])}",
         "",

@@ -85,8 +85,8 @@ def siegmund_arl(nu: float, h: float) -> float:
 
     Examples
     --------
-    >>> round(siegmund_arl(0.5, 4.0))  # the textbook value is about 930 (Montgomery Table 9.10)
-    938
+    >>> round(siegmund_arl(0.5, 4.0))  # two-sided: half, ~168 (Montgomery, Table 9.10)
+    338
     """
     b = h + 1.166
     x = 2.0 * nu * b

@@ -325,3 +325,23 @@ def test_study_fdi_refuses_bad_options(tmp_path, capsys):
     assert "--t-final" in capsys.readouterr().err
     assert main(["study", "fdi", "--out", str(tmp_path / "x"), "--cases", "nope"]) == 2
     assert "unknown case 'nope'" in capsys.readouterr().err
+
+
+def test_study_fdi_writes_its_outputs_with_provenance(tmp_path):
+    import json
+
+    out = tmp_path / "fdi"
+    argv = ["study", "fdi", "--out", str(out), "--t-final", "22", "--false-alarm-runs", "0",
+            "--cases", "elevator-bias"]  # fmt: skip
+    assert main(argv) == 0
+    assert main(["verify", str(out)]) == 0
+    doc = json.loads((out / "metrics.json").read_text())
+    assert doc["provenance"]["fahvctl"] and doc["provenance"]["argv"]
+    assert doc["parameter_set"]["name"] == "flexible"
+    assert {r["controller"] for r in doc["runs"]} == {
+        "afts-smc-fdi", "afts-smc-ftc", "afts-smc-trim-fdi", "afts-smc-trim-ftc", "lqr-fdi",
+        "lqr-ftc",
+    }  # fmt: skip
+    report = (out / "report.md").read_text()
+    assert "elevator-bias" in report and "Per fault class" in report
+    assert (out / "fdi_elevator-bias.png").stat().st_size > 0

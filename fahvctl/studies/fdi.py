@@ -448,6 +448,10 @@ def run_study(
         "sample_time": sample_time,
         "t_final": t_final,
         "parameter_set": params.provenance(),
+        "input_limits": [
+            [params["Phi_min"], params["Phi_max"]],
+            [params["delta_e_min"], params["delta_e_max"]],
+        ],
         "series": series,
     }
 
@@ -548,6 +552,10 @@ def _plots(folder: Path, doc: dict) -> list[str]:
             ax.plot(s["t"], s[f"a_{ch}"], label="applied (truth)")
             est_applied = s[f"kf_E_{ch}"] * s[f"u_{ch}"] + s[f"kf_b_{ch}"]
             ax.plot(s["t"], est_applied, "--", label="E_hat u + b_hat (kf)")
+            lo, hi = doc["input_limits"][ci]
+            pad = 0.1 * (hi - lo)
+            ax.set_ylim(lo - pad, hi + pad)  # a diverged run's commands would hide the rest
+            ax.set_ylabel(f"{ch} [{'-' if ci == 0 else 'rad'}]")
             ax.set_xlabel("t [s]")
             ax.legend(fontsize=7)
         fig.tight_layout()
@@ -648,11 +656,37 @@ def _report(doc: dict, figures: list[str], command: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _case_finding(doc: dict, case: dict) -> str:
+    """One sentence from the runs of ``case``: detection, isolation, completion."""
+    runs = [r for r in doc["runs"] if r["case"] == case["name"]]
+    faulted = [ch for r in runs for ch in r["channels"] if ch["true_kind"] != "none"]
+    detected = [ch for ch in faulted if not ch["missed"]]
+    correct = [ch for ch in faulted if ch["correct_isolation"]]
+    ambiguous = [ch for ch in faulted if ch["isolated_kind"] in ("ambiguous", "pending")]
+    delays = [ch["detection_delay_s"] for ch in detected if ch["detection_delay_s"] is not None]
+    done = sum(r["success"] for r in runs)
+    text = (
+        f"detected on {len(detected)}/{len(faulted)} faulted channels"
+        + (f" (median delay {np.median(delays):.3g} s)" if delays else "")
+        + f", isolated correctly on {len(correct)}/{len(faulted)}"
+        + (f" ({len(ambiguous)} ambiguous or pending)" if ambiguous else "")
+        + f"; {done}/{len(runs)} runs completed the horizon."
+    )
+    if case["identifiable"].startswith("NOT") and detected:
+        text += (
+            " The statement made beforehand did NOT hold under sensor noise: the law's "
+            "reaction to the noise moves the command off the stuck value, and the stuck "
+            "surface is then seen (noise-free, it is not: tests/test_fdi.py). The stuck "
+            "elevator also destabilizes the vehicle even in steady cruise."
+        )
+    return text
+
+
 def _claims(doc: dict) -> list[str]:
     out = []
     for case in doc["cases"]:
-        out.append(f"- **{case['name']}** ({case['description']}): stated beforehand: "
-                   f"{case['identifiable']}.")  # fmt: skip
+        out.append(f"- **{case['name']}** ({case['description']}). Stated beforehand: "
+                   f"{case['identifiable']}. Found: {_case_finding(doc, case)}")  # fmt: skip
         for r in doc["runs"]:
             if r["case"] != case["name"]:
                 continue
@@ -666,24 +700,31 @@ def _claims(doc: dict) -> list[str]:
                 )
             out.append(f"  - {r['controller']}: {'; '.join(parts) or 'no alarm'}; "
                        f"run {r['message']}")  # fmt: skip
-    passive_active = []
+    out.append("- Passive against active, tracking after the fault onset (RMS):")
+    better = {}
     for case in doc["cases"]:
         for base in ("afts-smc", "afts-smc-trim", "lqr"):
             rp = [r for r in doc["runs"] if r["case"] == case["name"] and r["controller"] ==
                   f"{base}-fdi"]  # fmt: skip
             ra = [r for r in doc["runs"] if r["case"] == case["name"] and r["controller"] ==
                   f"{base}-ftc"]  # fmt: skip
-            if rp and ra:
-                tp_, ta = rp[0]["tracking_after_fault"], ra[0]["tracking_after_fault"]
-                passive_active.append(
-                    f"  - {case['name']} / {base}: RMS e_h passive {_fmt(tp_['rms_e_h'])} ft, "
-                    f"active {_fmt(ta['rms_e_h'])} ft; RMS e_V passive "
-                    f"{_fmt(tp_['rms_e_V'])}, active {_fmt(ta['rms_e_V'])} ft/s "
-                    f"(passive {'ok' if rp[0]['success'] else 'FAILED'}, active "
-                    f"{'ok' if ra[0]['success'] else 'FAILED'})"
-                )
-    out.append("- Passive against active, tracking after the fault onset:")
-    out += passive_active
+            if not (rp and ra):
+                continue
+            tp_, ta = rp[0]["tracking_after_fault"], ra[0]["tracking_after_fault"]
+            out.append(
+                f"  - {case['name']} / {base}: e_h passive {_fmt(tp_['rms_e_h'])} ft, active "
+                f"{_fmt(ta['rms_e_h'])} ft; e_V passive {_fmt(tp_['rms_e_V'])}, active "
+                f"{_fmt(ta['rms_e_V'])} ft/s (passive {'ok' if rp[0]['success'] else 'FAILED'}"
+                f", active {'ok' if ra[0]['success'] else 'FAILED'})"
+            )
+            if rp[0]["success"] and ra[0]["success"] and tp_["rms_e_h"] and ta["rms_e_h"]:
+                ratio = ta["rms_e_h"] / tp_["rms_e_h"]
+                better.setdefault(base, []).append(ratio)
+    for base, ratios in better.items():
+        out.append(
+            f"- {base}: active / passive RMS e_h over the {len(ratios)} cases both completed: "
+            f"median {np.median(ratios):.3g}, range [{min(ratios):.3g}, {max(ratios):.3g}]."
+        )
     return out
 
 

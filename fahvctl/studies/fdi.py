@@ -493,9 +493,20 @@ def _summary(runs, fa) -> dict:
             if k == "none":
                 continue
             s = per_class.setdefault(
-                k, {"channels": 0, "detected": 0, "missed": 0, "correct": 0, "delays": []}
-            )
+                k,
+                {"channels": 0, "detected": 0, "missed": 0, "correct": 0, "delays": [],
+                 "err_isolation": [], "err_rls": [], "err_kf": []},
+            )  # fmt: skip
             s["channels"] += 1
+            # estimate error after convergence: the kind's parameter (E for a loss, b for a
+            # bias) from the isolation fit and from each estimator
+            true = ch["E_true"] if k == "loss_of_effectiveness" else ch["b_true"]
+            q = "E" if k == "loss_of_effectiveness" else "b"
+            if k in ("loss_of_effectiveness", "bias") and ch["t_evaluation"] is not None:
+                if ch["kind_param"] is not None and ch["correct_isolation"]:
+                    s["err_isolation"].append(abs(ch["kind_param"] - true))
+                s["err_rls"].append(abs(ch[f"rls_{q}"] - true))
+                s["err_kf"].append(abs(ch[f"kf_{q}"] - true))
             s["missed"] += int(ch["missed"])
             s["detected"] += int(not ch["missed"])
             s["correct"] += int(ch["correct_isolation"])
@@ -505,6 +516,9 @@ def _summary(runs, fa) -> dict:
         d = s.pop("delays")
         s["median_delay_s"] = float(np.median(d)) if d else None
         s["max_delay_s"] = float(np.max(d)) if d else None
+        for est in ("isolation", "rls", "kf"):
+            e = s.pop(f"err_{est}")
+            s[f"median_abs_error_{est}"] = float(np.median(e)) if e else None
     healthy_channel_alarms = sum(
         int(ch["false_alarm"]) for r in runs for ch in r["channels"] if ch["true_kind"] == "none"
     )
@@ -626,12 +640,20 @@ def _report(doc: dict, figures: list[str], command: str) -> str:
                 f"{_fmt(tr['rms_e_h'])} |"
             )
     lines += ["", "## Per fault class", ""]
-    lines += ["| class | channels | detected | missed | correct isolation | median delay [s] |"]
-    lines += ["|---|---|---|---|---|---|"]
+    lines += [
+        f"Estimate errors: |E_hat - E| for a loss, |b_hat - b| for a bias, "
+        f"{EVALUATION_DELAY:g} s after the onset (medians over the runs that got there).",
+        "",
+        "| class | channels | detected | missed | correct isolation | median delay [s] | "
+        "max delay [s] | error isolation fit | error RLS | error KF |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for k, s in doc["summary"]["per_fault_class"].items():
         lines.append(
             f"| {k} | {s['channels']} | {s['detected']} | {s['missed']} | {s['correct']} | "
-            f"{_fmt(s['median_delay_s'])} |"
+            f"{_fmt(s['median_delay_s'])} | {_fmt(s['max_delay_s'])} | "
+            f"{_fmt(s['median_abs_error_isolation'])} | {_fmt(s['median_abs_error_rls'])} | "
+            f"{_fmt(s['median_abs_error_kf'])} |"
         )
     lines += ["", "## False alarms (fault-free seeded runs)", ""]
     for label, fa in doc["false_alarms"].items():

@@ -163,10 +163,24 @@ def initial_state(p_fdi: np.ndarray, trim_states: np.ndarray, trim_inputs: np.nd
 
 @njit(**_JIT)
 def fill_unmeasured(y, p, out):
-    """Copy ``y`` into ``out``, with each unmeasured (NaN) state replaced by its trim value."""
+    """Copy ``y`` into ``out``, with each unmeasured (NaN) state replaced by its trim value.
+
+    Returns
+    -------
+    int
+        Channels whose own states are measured, as bits: 1 the engine channel (``Phi`` and
+        ``Phi'``), 2 the elevator channel (``Q``). A channel without them is not observed: its
+        residual is not formed and it raises no alarm.
+    """
     for i in range(13):
         v = y[i]
         out[i] = p[F_XTRIM + i] if math.isnan(v) else v
+    seen = 0
+    if not (math.isnan(y[X_PHI]) or math.isnan(y[X_PHI_DOT])):
+        seen += 1
+    if not math.isnan(y[X_Q]):
+        seen += 2
+    return seen
 
 
 @njit(**_JIT)
@@ -221,7 +235,7 @@ def _decide(zf, c, p, t):
 
 
 @njit(**_JIT)
-def fdi_step(t, zf, y, p, dzf, out, u_law, diag):
+def fdi_step(t, zf, y, p, dzf, out, u_law, diag, seen):
     """Advance the block one sample and write the compensated commands.
 
     Parameters
@@ -242,6 +256,8 @@ def fdi_step(t, zf, y, p, dzf, out, u_law, diag):
         The base law's commands.
     diag : ndarray, shape (N_FDI_DIAGNOSTICS,)
         Written: :data:`FDI_DIAGNOSTIC_NAMES`.
+    seen : int
+        Observed channels, from :func:`fill_unmeasured`.
     """
     T = p[F_T]
     pv = p[F_VEHICLE:]
@@ -273,8 +289,9 @@ def fdi_step(t, zf, y, p, dzf, out, u_law, diag):
                 new[o : o + 2] = th
                 new[o + 2 : o + 5] = cv
             sigma = p[F_SIGMA + c]
-            zres[c] = (m - u) / sigma
-            if armed:
+            observed = (seen >> c) & 1
+            zres[c] = (m - u) / sigma if observed else 0.0
+            if armed and observed:
                 gp, gn = cusum_step(zf[S_G + 2 * c], zf[S_G + 2 * c + 1], zres[c], p[F_NU + c])
                 new[S_G + 2 * c] = gp
                 new[S_G + 2 * c + 1] = gn

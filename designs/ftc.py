@@ -68,22 +68,22 @@ _NOUT_LQR = _NO_LQR + blk.N_FDI_DIAGNOSTICS
 def _smc_ftc_py(t, z, y, r, p, dz, out):
     smc_law.smc_evaluate(z[:_NB_SMC], y, r, p[P_BASE:], dz[:_NB_SMC], out[:_NO_SMC])
     ym = np.empty(13)
-    blk.fill_unmeasured(y, p, ym)
+    seen = blk.fill_unmeasured(y, p, ym)
     u_law = out[:N_COMMANDS].copy()
     blk.fdi_step(
         t, z[_NB_SMC:_NZ_SMC], ym, p, dz[_NB_SMC:_NZ_SMC], out[:N_COMMANDS], u_law,
-        out[_NO_SMC:_NOUT_SMC],
+        out[_NO_SMC:_NOUT_SMC], seen,
     )  # fmt: skip
 
 
 def _lqr_ftc_py(t, z, y, r, p, dz, out):
     statefeedback.update(t, z[:_NB_LQR], y, r, p[P_BASE:], dz[:_NB_LQR], out[:_NO_LQR])
     ym = np.empty(13)
-    blk.fill_unmeasured(y, p, ym)
+    seen = blk.fill_unmeasured(y, p, ym)
     u_law = out[:N_COMMANDS].copy()
     blk.fdi_step(
         t, z[_NB_LQR:_NZ_LQR], ym, p, dz[_NB_LQR:_NZ_LQR], out[:N_COMMANDS], u_law,
-        out[_NO_LQR:_NOUT_LQR],
+        out[_NO_LQR:_NOUT_LQR], seen,
     )  # fmt: skip
 
 

@@ -345,3 +345,16 @@ def test_study_fdi_writes_its_outputs_with_provenance(tmp_path):
     report = (out / "report.md").read_text()
     assert "elevator-bias" in report and "Per fault class" in report
     assert (out / "fdi_elevator-bias.png").stat().st_size > 0
+
+
+def test_a_channel_whose_states_are_not_measured_is_not_observed(trim_point):
+    p, _ = ftc.fdi_parameters(trim_point, ftc.FDITuning(), reconfigure=False, estimator="kf")
+    y = np.array(trim_point.states, dtype=float)
+    out = np.empty(13)
+    assert blk.fill_unmeasured(y, p, out) == 3  # both channels observed
+    y[5] = np.nan  # an elastic state: filled from the trim, both channels still observed
+    assert blk.fill_unmeasured(y, p, out) == 3 and out[5] == trim_point.states[5]
+    y[12] = np.nan  # Phi_dot: the engine channel is not observed
+    assert blk.fill_unmeasured(y, p, out) == 2
+    y[4] = np.nan  # Q: nor the elevator channel
+    assert blk.fill_unmeasured(y, p, out) == 0

@@ -30,6 +30,14 @@ def register(studies) -> None:
         help="seeded fault-free runs per passive controller, in [0, 200] (default: 12)",
     )
     s.add_argument(
+        "--sensors",
+        choices=("study", "flight"),
+        default="study",
+        help="study: every state measured with the study's noise (all six controllers); "
+        "flight: the illustrative flight set, elastic states unmeasured (the four SMC "
+        "controllers only: the LQR feeds them back) (default: study)",
+    )
+    s.add_argument(
         "--cases",
         default="all",
         help="comma-separated case names, or 'all' (default: all)",
@@ -60,11 +68,15 @@ def run(args) -> int:
     if late:
         print(f"note: cases with onsets after --t-final skipped: {', '.join(late)}",
               file=sys.stderr)  # fmt: skip
-    n_runs = 6 * (len(cases) - len(late)) + 3 * args.false_alarm_runs
+    n_ctrl = 4 if args.sensors == "flight" else 6
+    n_runs = n_ctrl * (len(cases) - len(late)) + n_ctrl // 2 * args.false_alarm_runs
     print(f"fahvctl study fdi: {n_runs} runs -> {args.out}", file=sys.stderr)
     start = time.perf_counter()
     doc = study.run_study(
-        t_final=args.t_final, false_alarm_runs=args.false_alarm_runs, cases=cases
+        t_final=args.t_final,
+        false_alarm_runs=args.false_alarm_runs,
+        cases=cases,
+        sensors=args.sensors,
     )
     command = "fahvctl " + " ".join(shlex.quote(a) for a in sys.argv[1:])
     with study_folder(args.out, args.overwrite) as tmp:

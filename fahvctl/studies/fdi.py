@@ -7,9 +7,10 @@ four controllers: the SMC and the LQR, each passive (the base law's commands, wi
 only monitoring) and active (reconfigured by the estimated effectiveness and bias). Fault-free
 seeded runs of the passive controllers give the false-alarm rate.
 
-All runs measure every state through the engine's sensor block with seeded white noise of
-:data:`STUDY_NOISE` (:func:`study_sensors`), and run in :func:`fahvctl.simulate_many` with the
-thread backend (the campaign machinery is not used).
+All runs measure the plant through the engine's sensor block, seeded per run
+(:func:`study_sensors`): by default every state with the white noise of :data:`STUDY_NOISE`,
+or the illustrative flight set (elastic states unmeasured; the SMC controllers only). They run
+in :func:`fahvctl.simulate_many` with the thread backend (the campaign machinery is not used).
 
 :func:`run_study` returns a JSON-ready document; :func:`write_study` writes it with the
 figures and the report.
@@ -38,8 +39,20 @@ rad, rad/s, -, 1/s, -, 1/s, -, 1/s, -, 1/s]: illustrative values, not a sensor d
 (every state is measured, since the LQR feeds back all 13)."""
 
 
-def study_sensors(seed: int):
-    """The study's sensor block: every state measured with :data:`STUDY_NOISE`, seeded."""
+SENSOR_SETS = ("study", "flight")
+"""``"study"``: every state measured with :data:`STUDY_NOISE` (all controllers);
+``"flight"``: :func:`fahvctl.sim.sensors.flight_sensors` (elastic states unmeasured, so only
+the SMC variants, which do not feed them back, can fly)."""
+
+
+def study_sensors(seed: int, which: str = "study"):
+    """The study's sensor block (:data:`SENSOR_SETS`), seeded."""
+    if which == "flight":
+        from fahvctl.sim.sensors import flight_sensors
+
+        return flight_sensors(seed=seed)
+    if which != "study":
+        raise ValueError(f"sensors must be one of {SENSOR_SETS}, not {which!r}")
     from fahvctl.model.physics import STATE_NAMES
     from fahvctl.sim.sensors import SensorChannel, Sensors
 
@@ -167,7 +180,7 @@ def fdi_cases() -> tuple[FDICase, ...]:
     )
 
 
-def _build(trim_point, registry_name, reconfigure, options, sample_time):
+def _build(trim_point, registry_name, reconfigure, options, sample_time, sensors):
     from fahvctl.designs import create
 
     return create(
@@ -175,7 +188,7 @@ def _build(trim_point, registry_name, reconfigure, options, sample_time):
         trim_point,
         reconfigure=reconfigure,
         sample_time=sample_time,
-        noise_std=STUDY_NOISE,
+        noise_std=study_sensors(0, sensors),
         **options,
     )
 
@@ -308,6 +321,7 @@ def run_study(
     cases: tuple | None = None,
     max_workers: int | None = 2,
     progress: bool = True,
+    sensors: str = "study",
 ) -> dict:
     """Run every case with every controller, and the fault-free runs.
 
@@ -327,6 +341,8 @@ def run_study(
         Threads of :func:`fahvctl.simulate_many`.
     progress : bool
         Progress bar on stderr.
+    sensors : str
+        One of :data:`SENSOR_SETS`.
 
     Returns
     -------
@@ -342,10 +358,12 @@ def run_study(
     tp = trim(velocity, altitude, params=params)
     cases = tuple(fdi_cases() if cases is None else cases)
     cases = tuple(c for c in cases if all(f.t_fault < t_final for _, f in c.faults))
+    study_sensors(0, sensors)  # an unknown set fails before any run
+    controllers = tuple(c for c in CONTROLLERS if sensors != "flight" or "smc" in c[0])
     configs, keys = [], []
     for i, case in enumerate(cases):
-        for label, reg, reconf, opts in CONTROLLERS:
-            ctrl = _build(tp, reg, reconf, opts, sample_time=sample_time)
+        for label, reg, reconf, opts in controllers:
+            ctrl = _build(tp, reg, reconf, opts, sample_time, sensors)
             configs.append(
                 {
                     "plant_params": params,
@@ -355,17 +373,17 @@ def run_study(
                     "t_final": t_final,
                     "sample_time": sample_time,
                     "actuator": _actuator(params, case),
-                    "sensors": study_sensors(1000 + i),
+                    "sensors": study_sensors(1000 + i, sensors),
                     "record_every": 50,
                 }
             )
             keys.append(("fault", case, label))
     healthy = FDICase(name="fault-free", description="seed manoeuvre, no fault")
     for j in range(false_alarm_runs):
-        for label, reg, reconf, opts in CONTROLLERS:
+        for label, reg, reconf, opts in controllers:
             if reconf:
                 continue
-            ctrl = _build(tp, reg, False, opts, sample_time=sample_time)
+            ctrl = _build(tp, reg, False, opts, sample_time, sensors)
             configs.append(
                 {
                     "plant_params": params,
@@ -375,7 +393,7 @@ def run_study(
                     "t_final": false_alarm_t_final,
                     "sample_time": sample_time,
                     "actuator": healthy_actuator(params),
-                    "sensors": study_sensors(j),
+                    "sensors": study_sensors(j, sensors),
                     "record_every": 500,
                 }
             )
@@ -384,7 +402,7 @@ def run_study(
     runs, series = [], {}
     fa = {label: {"runs": 0, "hours": 0.0, "alarms": 0, "alarm_channels": [],
                   "max_g_over_h": [0.0, 0.0], "z_std": [[], []]}
-          for label, _, r, _ in CONTROLLERS if not r}  # fmt: skip
+          for label, _, r, _ in controllers if not r}  # fmt: skip
     for (kind, case, label), cfg, res in zip(keys, configs, results, strict=True):
         if kind == "healthy":
             entry = fa[label]
@@ -444,7 +462,8 @@ def run_study(
         "false_alarms": fa,
         "summary": _summary(runs, fa),
         "tuning": dict(ctrl0.provenance["fdi"]),
-        "noise_std": list(STUDY_NOISE),
+        "noise_std": list(STUDY_NOISE) if sensors == "study" else None,
+        "sensors": study_sensors(0, sensors).as_dict(),
         "sample_time": sample_time,
         "t_final": t_final,
         "parameter_set": params.provenance(),
@@ -613,10 +632,10 @@ def _report(doc: dict, figures: list[str], command: str) -> str:
         "",
         f"Command: `{command}`",
         "",
-        "Sensors: every state measured through the engine's sensor block with seeded white "
-        f"noise (illustrative standard deviations {list(STUDY_NOISE)} on the 13 states); "
-        "statistics from seeded runs of `fahvctl.simulate_many` (thread backend), not the "
-        "campaign machinery.",
+        f"Sensors: `{doc['sensors']['name']}` through the engine's sensor block, seeded per "
+        f"run ({json.dumps(doc['sensors']['channels'])}; unmeasured: "
+        f"{doc['sensors']['unmeasured'] or 'none'}); statistics from seeded runs of "
+        "`fahvctl.simulate_many` (thread backend), not the campaign machinery.",
         "",
         f"Derived tuning: {json.dumps(doc['tuning']['derived'])}",
         "",

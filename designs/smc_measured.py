@@ -278,6 +278,7 @@ def measured_controller(
     robust: bool = True,
     det_floor: float = DEFAULT_DET_FLOOR,
     name: str | None = None,
+    theta_projection: bool = False,
 ) -> Controller:
     """The seed's SMC with derivatives from an estimator on the measured V and h.
 
@@ -298,7 +299,7 @@ def measured_controller(
         Differentiator and HGO only: drive the last estimate with the design model's
         ``f + B u`` (default), so that L (or the observer) only has to cover the mismatch;
         ``False`` is the model-free form (docs/sensors.md s4).
-    s_regularization, adapt, robust, det_floor
+    s_regularization, adapt, robust, det_floor, theta_projection
         As :func:`fahvctl.designs.smc.smc_controller`.
     name : str, optional
         Default ``"afts-smc-<derivatives>"``.
@@ -327,6 +328,7 @@ def measured_controller(
         adapt=adapt,
         robust=robust,
         det_floor=det_floor,
+        theta_projection=theta_projection,
     )
     m_v, m_h = _sizes(derivatives)
     zv = np.zeros(m_v)

@@ -69,7 +69,7 @@ from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
-from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
+from fahvctl.sim.sensors import COL_ALL_EXACT, Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -219,42 +219,47 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
 def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv):
     """Advance the plant ``x`` and the reference state ``w`` over ``[t, t + T]`` by
     ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 and ``wwork`` rows
-    0-4 are scratch."""
+    0-4 are scratch.
+
+    The four stages are one loop with one call of the plant: LLVM inlines the physics once
+    instead of four times, which cuts the loop's first compile (the arithmetic, and its order,
+    is that of the four stages written out)."""
     nx = x.size
     nw = w.size
-    k1 = work[1]
-    k2 = work[2]
-    k3 = work[3]
-    k4 = work[4]
     xs = work[5]
-    q1 = wwork[0]
-    q2 = wwork[1]
-    q3 = wwork[2]
-    q4 = wwork[3]
     ws = wwork[4]
     h = T / substeps
+    half = 0.5 * h
     for s in range(substeps):
         ts = t + s * h
-        physics.rhs_into(x, uapp, pp, k1)
-        ref_deriv(ts, w, rp, q1)
         for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k1[i]
+            xs[i] = x[i]
         for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q1[i]
-        physics.rhs_into(xs, uapp, pp, k2)
-        ref_deriv(ts + 0.5 * h, ws, rp, q2)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q2[i]
-        physics.rhs_into(xs, uapp, pp, k3)
-        ref_deriv(ts + 0.5 * h, ws, rp, q3)
-        for i in range(nx):
-            xs[i] = x[i] + h * k3[i]
-        for i in range(nw):
-            ws[i] = w[i] + h * q3[i]
-        physics.rhs_into(xs, uapp, pp, k4)
-        ref_deriv(ts + h, ws, rp, q4)
+            ws[i] = w[i]
+        for stage in range(4):
+            k = work[1 + stage]
+            q = wwork[stage]
+            physics.rhs_into(xs, uapp, pp, k)
+            if stage == 0:
+                ref_deriv(ts, ws, rp, q)
+            elif stage == 3:
+                ref_deriv(ts + h, ws, rp, q)
+            else:
+                ref_deriv(ts + 0.5 * h, ws, rp, q)
+            if stage < 3:
+                c = h if stage == 2 else half
+                for i in range(nx):
+                    xs[i] = x[i] + c * k[i]
+                for i in range(nw):
+                    ws[i] = w[i] + c * q[i]
+        k1 = work[1]
+        k2 = work[2]
+        k3 = work[3]
+        k4 = work[4]
+        q1 = wwork[0]
+        q2 = wwork[1]
+        q3 = wwork[2]
+        q4 = wwork[3]
         for i in range(nx):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
         for i in range(nw):
@@ -434,6 +439,7 @@ def _loop_py(
     br, bcount, bpp, bcp, brp = borrow(r), borrow(counters), borrow(pp), borrow(cp), borrow(rp)
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
     bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
+    ideal = sensor_table[0, COL_ALL_EXACT] != 0.0
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -441,7 +447,12 @@ def _loop_py(
     k = 0
     while True:
         t = t0 + k * T
-        sense(k, bx, bstab, bsmem, by)  # the controller sees only the sensors' y
+        # the controller sees only the sensors' y (ideal sensors: an exact copy of x)
+        if ideal:
+            for i in range(bx.size):
+                by[i] = bx[i]
+        else:
+            sense(k, bx, bstab, bsmem, by)
         ref_output(t, bw, brp, br)
         ctrl_update(t, bz, by, br, bcp, bdz, bout)
         stop = _after_update(

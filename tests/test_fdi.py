@@ -358,3 +358,21 @@ def test_a_channel_whose_states_are_not_measured_is_not_observed(trim_point):
     assert blk.fill_unmeasured(y, p, out) == 2
     y[4] = np.nan  # Q: nor the elevator channel
     assert blk.fill_unmeasured(y, p, out) == 0
+
+
+# --- the block's model is the truth's own coefficients: a mismatch is seen as a fault ----------
+
+
+@pytest.mark.parametrize("scale, alarms", [(1.10, True), (1.02, False)])
+def test_a_pitch_moment_mismatch_without_any_fault_alarms_beyond_a_few_percent(
+    flexible, trim_point, scale, alarms
+):
+    """A limitation, stated in docs/fdi.md s8: the elevator residual uses the block's model of
+    the pitch moment, so a truth whose CM_a differs by 10 % raises a false alarm (and a wrong
+    isolation) on a healthy vehicle within about a second, while 2 % stays quiet."""
+    truth = flexible.with_values(CM_a=flexible.coefficients["CM_a"].value * scale)
+    ctrl = fc.designs.create("lqr-ftc", trim_point)
+    res = fc.simulate(truth, ctrl, _reference(), x0=trim_point, t_final=20.0)
+    assert res.success, res.message
+    assert bool(_final(res, "alarm_delta_e")) is alarms
+    assert _final(res, "alarm_Phi_c") == 0.0  # the engine channel does not depend on CM_a

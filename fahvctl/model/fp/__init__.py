@@ -1,0 +1,20 @@
+"""A first-principles model of the FAHV (issue 16), beside the curve-fit physics.
+
+The chain, in the order the data flows (docs/first-principles.md):
+
+- :mod:`~fahvctl.model.fp.gasdyn`: calorically perfect gas relations (oblique shock,
+  Prandtl-Meyer expansion, isentropic area-Mach, Rayleigh flow, piston theory, Eckert
+  reference-temperature skin friction), compiled scalar functions;
+- :mod:`~fahvctl.model.fp.scramjet`: the one-dimensional engine (inlet capture, diffuser,
+  Rayleigh combustor with a thermal-choking check, nozzle);
+- :mod:`~fahvctl.model.fp.geometry`: the 2-D vehicle geometry read from
+  ``data/fp-geometry.toml`` (every value with its provenance tag);
+- :mod:`~fahvctl.model.fp.structure`: the free-free beam and its first three modes;
+- :mod:`~fahvctl.model.fp.vehicle`: panel forces, moment, thrust and modal forces, and the
+  compiled plant derivative with the curve-fit plant's 13 states;
+- :mod:`~fahvctl.model.fp.calibrate` and :mod:`~fahvctl.model.fp.derive`: the calibration
+  of the unknown constants to the confirmed rigid fit, and the least-squares fit of the
+  curve-fit form (the ``flexible-derived`` parameter set).
+
+Like the rest of :mod:`fahvctl.model`, it imports nothing from ``fahvctl.sim`` or above.
+"""

@@ -224,9 +224,19 @@ def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParamet
 
 
 def builtin_sets() -> tuple[str, ...]:
-    """Names of the parameter sets shipped with fahvctl."""
+    """Names of the parameter sets shipped with fahvctl.
+
+    ``fp-*.toml`` files in the same folder are the first-principles model's data
+    (:mod:`fahvctl.model.fp.geometry`), not parameter sets.
+    """
     files = resources.files("fahvctl.model") / "data"
-    return tuple(sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".toml")))
+    return tuple(
+        sorted(
+            f.name[:-5]
+            for f in files.iterdir()
+            if f.name.endswith(".toml") and not f.name.startswith("fp-")
+        )
+    )
 
 
 def load_parameters(

@@ -590,6 +590,7 @@ def simulate(
     record_every: int = 10,
     t0: float = 0.0,
     throw: bool = False,
+    plant=None,
 ) -> SimulationResult:
     """Simulate the sampled-data closed loop (plant, reference, controller, actuator).
 
@@ -623,6 +624,10 @@ def simulate(
     throw : bool, optional
         Raise :class:`RuntimeError` when the run diverges instead of returning the failed
         result.
+    plant : fahvctl.sim.truth.TruthPlant, optional
+        A truth plant other than the curve fit (the first-principles model); ``None``
+        integrates ``plant_params``' curve-fit physics. ``plant_params`` still gives the
+        input and divergence limits.
 
     Returns
     -------
@@ -683,12 +688,15 @@ def simulate(
         loop, ref_deriv = _loop, reference.deriv
     else:
         loop, ref_deriv = _python_loop_once(), _resolved(reference.deriv, REFERENCE_SIGNATURE)
+    pp = np.array(p.vector)
+    if plant is not None:  # the same loop code with another plant (fahvctl.sim.truth)
+        loop, pp = plant.loop(controller.compiled), np.concatenate([pp, plant.vector])
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,
         ref_deriv,
         reference.output,
-        np.array(p.vector),
+        pp,
         np.array(controller.params),
         np.array(reference.params),
         actuator.table(),
@@ -732,6 +740,8 @@ def simulate(
         "controller_loop": "compiled" if controller.compiled else "python",
         "wall_time_s": wall,
     }
+    if plant is not None:
+        provenance["plant"] = plant.provenance()
     result = SimulationResult(
         time=t_rec[:n],
         states=x_rec[:n],

@@ -98,6 +98,7 @@ def test_uniform_beam_ratios():
     np.testing.assert_allclose(f / f[0], [1.0, 61.673 / 22.373, 120.903 / 22.373], rtol=2e-3)
 
 
+@pytest.mark.slow
 def test_stored_calibration_is_the_optimum(model):
     # oracle: re-running the calibration from the stored values does not improve the fit by
     # more than 1 % (the stored values are the least-squares optimum, not hand-set numbers)

@@ -58,9 +58,7 @@ def _loops(plant_module_name: str):
     loop_py = _rebound(engine._loop_py, f"_loop_{tag}", _after_update=after)
 
     def compile_loop():
-        return njit(engine._LOOP_SIGNATURE, cache=True, error_model="numpy", nogil=True)(
-            loop_py
-        )
+        return njit(engine._LOOP_SIGNATURE, cache=True, error_model="numpy", nogil=True)(loop_py)
 
     sources = [*engine._CACHE_DEPENDENCIES, __file__, plant_module.__file__]
     for dep in ("gasdyn", "scramjet", "geometry"):
@@ -105,7 +103,7 @@ class TruthPlant:
 
     def provenance(self) -> dict:
         """JSON-ready description (the data's provenance)."""
-        return {"name": self.name, "module": self.module, **self.model.provenance()}
+        return {"truth": self.name, "module": self.module, "data": self.model.provenance()}
 
     def initial_state(self, velocity: float, altitude: float) -> np.ndarray:
         """The plant's own level-flight trim state at ``(velocity, altitude)``.

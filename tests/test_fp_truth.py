@@ -64,7 +64,7 @@ def test_engine_plant_matches_python_control(setup):
     x_ref = ref.states[:, ::20]
     scale = np.maximum(np.abs(x_ref).max(axis=1), 1e-3)
     err = (np.abs(res.states.T - x_ref).max(axis=1)) / scale
-    assert err.max() < 2e-3, dict(zip(range(13), err))
+    assert err.max() < 2e-3, err.tolist()
 
 
 def test_closed_loop_with_first_principles_truth(setup):

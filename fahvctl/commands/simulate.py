@@ -98,6 +98,16 @@ def register(sub) -> None:
         help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz "
         "(default: not saved)",
     )
+    p.add_argument(
+        "--truth",
+        choices=("curve-fit", "first-principles"),
+        default="curve-fit",
+        help=(
+            "truth plant: the parameter set's curve fit, or the first-principles model "
+            "(fahvctl.model.fp; docs/first-principles.md), started at its own trim "
+            "(default: curve-fit)"
+        ),
+    )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
 
@@ -169,11 +179,16 @@ def run(args) -> int:
     else:
         e = args.loss_of_effectiveness
         act = loss_of_effectiveness(params, effectiveness=(e, e), t_fault=args.fault_time)
+    from fahvctl.sim.truth import resolve_truth
+
+    plant = resolve_truth(getattr(args, "truth", None), params)
+    x0 = tp if plant is None else plant.initial_state(tp.velocity, tp.altitude)
     res = simulate(
         params,
         ctrl,
         ref,
-        x0=tp,
+        x0=x0,
+        plant=plant,
         t_final=t_final,
         sample_time=args.sample_time,
         substeps=args.substeps,

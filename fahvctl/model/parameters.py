@@ -4,7 +4,9 @@ Two sets ship with the package (``fahvctl/model/data``):
 
 - ``parker2007-rigid``: the confirmed rigid curve-fit coefficients;
 - ``flexible``: the same rigid coefficients plus a ganged canard and elastic coupling whose
-  values are *illustrative* (not publicly available). Every report using it says so.
+  values are *illustrative* (not publicly available). Every report using it says so;
+- ``flexible-derived``: every coefficient fitted to the first-principles model
+  (:mod:`fahvctl.model.fp.derive`; status ``derived``).
 
 A user's own file loads by path with :func:`load_parameters`. Errors name the file, the key,
 the problem and the allowed range, on one line (:class:`ParameterError`, a
@@ -40,7 +42,7 @@ __all__ = [
     "resolve_parameters",
 ]
 
-STATUSES = ("confirmed", "reproduced", "illustrative")
+STATUSES = ("confirmed", "reproduced", "derived", "illustrative")
 """Provenance statuses, strongest first."""
 
 _ENTRY_FIELDS = ("value", "units", "status", "source")

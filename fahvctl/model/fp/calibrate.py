@@ -38,8 +38,9 @@ __all__ = [
     "calibrate",
 ]
 
-SEED_CONDITION = (7846.4, 85000.0)
-"""The seed study's flight condition: V [ft/s], h [ft] (Mach 8 at 85 kft)."""
+SEED_CONDITION = (7710.0, 85000.0)
+"""The seed study's flight condition: V [ft/s], h [ft] (the seed's initial trim,
+``designs/wang2013.toml`` ``[operating_point]``)."""
 
 CALIBRATED = {
     "combustion_efficiency": (0.2, 1.0),

@@ -146,18 +146,39 @@ def derive(
     one = np.ones(samples)
     etas = [e1, e2, e3]
     out = {}
-    out.update(_fit(rows[:, 1] / (qbar * S), [a, d, one, *etas],
-                    ["CL_a", "CL_de", "CL_0", "CL_eta1", "CL_eta2", "CL_eta3"], "lift"))
-    out.update(_fit(rows[:, 2] / (qbar * S), [a * a, a, d * d, d, one, *etas],
-                    ["CD_a2", "CD_a", "CD_de2", "CD_de", "CD_0", "CD_eta1", "CD_eta2",
-                     "CD_eta3"], "drag"))
+    out.update(
+        _fit(
+            rows[:, 1] / (qbar * S),
+            [a, d, one, *etas],
+            ["CL_a", "CL_de", "CL_0", "CL_eta1", "CL_eta2", "CL_eta3"],
+            "lift",
+        )
+    )
+    out.update(
+        _fit(
+            rows[:, 2] / (qbar * S),
+            [a * a, a, d * d, d, one, *etas],
+            ["CD_a2", "CD_a", "CD_de2", "CD_de", "CD_0", "CD_eta1", "CD_eta2", "CD_eta3"],
+            "drag",
+        )
+    )
     thrust = rows[:, 3]
-    out.update(_fit((rows[:, 4] - zT * thrust) / (qbar * S * c), [a * a, a, d, one, *etas],
-                    ["CM_a2", "CM_a", "c_e", "CM_0", "CM_eta1", "CM_eta2", "CM_eta3"],
-                    "moment"))
-    out.update(_fit(thrust, [f * a**3, a**3, f * a * a, a * a, f * a, a, f, one, *etas],
-                    ["b1", "b2", "b3", "b4", "b5", "b6", "b7", "b8", "CT_eta1", "CT_eta2",
-                     "CT_eta3"], "thrust"))
+    out.update(
+        _fit(
+            (rows[:, 4] - zT * thrust) / (qbar * S * c),
+            [a * a, a, d, one, *etas],
+            ["CM_a2", "CM_a", "c_e", "CM_0", "CM_eta1", "CM_eta2", "CM_eta3"],
+            "moment",
+        )
+    )
+    out.update(
+        _fit(
+            thrust,
+            [f * a**3, a**3, f * a * a, a * a, f * a, a, f, one, *etas],
+            ["b1", "b2", "b3", "b4", "b5", "b6", "b7", "b8", "CT_eta1", "CT_eta2", "CT_eta3"],
+            "thrust",
+        )
+    )
     for i in (1, 2, 3):
         out.update(_fit(rows[:, 4 + i], [a * a, a, d, one, *etas],
                         [f"N{i}_a2", f"N{i}_a", f"N{i}_de", f"N{i}_0", f"N{i}_eta1",
@@ -254,4 +275,3 @@ def main() -> None:  # pragma: no cover - regenerates the shipped file
 
 if __name__ == "__main__":  # pragma: no cover
     main()
-

@@ -58,6 +58,10 @@ def register(sub) -> None:
     )
     t.set_defaults(func=run_sample_time)
 
+    from fahvctl.commands import model_fidelity
+
+    model_fidelity.register(studies)
+
 
 def _common(p, sample_time: bool = True) -> None:
     from fahvctl.designs.smc_design import builtin_designs

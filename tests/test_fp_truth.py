@@ -90,3 +90,29 @@ def test_unknown_truth_is_an_input_error():
     with pytest.raises(InputError, match="unknown truth 'cfd'"):
         resolve_truth("cfd")
     assert resolve_truth("curve-fit") is None
+
+
+def test_cli_refuses_bad_model_fidelity_arguments(tmp_path, capsys):
+    from fahvctl.cli import main
+
+    code = main(["study", "model-fidelity", "--out", str(tmp_path / "o"), "--t-final", "0"])
+    assert code == 2
+    assert "--t-final" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_model_fidelity_study_writes_its_report(tmp_path):
+    import json
+
+    from fahvctl.cli import main
+
+    out = tmp_path / "mf"
+    code = main(["study", "model-fidelity", "--out", str(out), "--t-final", "20",
+                 "--no-sensitivity"])  # fmt: skip
+    assert code == 0
+    doc = json.loads((out / "model_fidelity.json").read_text())
+    assert set(doc["seed"]["runs"]) == {"flexible", "flexible-derived", "first-principles"}
+    assert doc["provenance"]["parameter_sets"]["flexible-derived"]["status"] == "derived"
+    report = (out / "report.md").read_text()
+    for heading in ("## 1. Calibration", "## 2. Fitted", "## 3. Validation", "## 4. The seed"):
+        assert heading in report

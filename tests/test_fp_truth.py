@@ -87,9 +87,9 @@ def test_closed_loop_with_first_principles_truth(setup):
 def test_unknown_truth_is_an_input_error():
     from fahvctl.errors import InputError
 
-    with pytest.raises(InputError, match="unknown truth 'cfd'"):
+    with pytest.raises(InputError, match="unknown truth .cfd."):
         resolve_truth("cfd")
-    assert resolve_truth("curve-fit") is None
+    assert resolve_truth("full") is None and resolve_truth("design-model") is None
 
 
 def test_cli_refuses_bad_model_fidelity_arguments(tmp_path, capsys):

@@ -8,6 +8,7 @@ import sys
 from fahvctl.commands.common import (
     add_controller_argument,
     add_model_argument,
+    add_truth_argument,
     finite_float,
     model_from_args,
     positive_int,
@@ -92,21 +93,12 @@ def register(sub) -> None:
     )
     add_controller_argument(p)
     add_model_argument(p)
+    add_truth_argument(p)
     p.add_argument(
         "--save",
         metavar="PATH",
         help="write the result as .npz (atomically); PATH/ or a folder: PATH/simulation.npz "
         "(default: not saved)",
-    )
-    p.add_argument(
-        "--truth",
-        choices=("curve-fit", "first-principles"),
-        default="curve-fit",
-        help=(
-            "truth plant: the parameter set's curve fit, or the first-principles model "
-            "(fahvctl.model.fp; docs/first-principles.md), started at its own trim "
-            "(default: curve-fit)"
-        ),
     )
     p.add_argument("--json", action="store_true", help="print a JSON summary")
     p.set_defaults(func=run)
@@ -163,7 +155,9 @@ def run(args) -> int:
         from fahvctl.studies.outputs import save_target
 
         args.save = save_target(args.save)  # checked before any work
-    params = model_from_args(args)
+    from fahvctl.model.truth import truth_parameters
+
+    params = truth_parameters(model_from_args(args), args.truth)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     outside = checks.condition_outside_limits(tp)
     if not tp.success or outside:

@@ -25,10 +25,10 @@ from numba import njit
 
 from fahvctl.jitcache import compile_fresh
 
-__all__ = ["TRUTHS", "TruthPlant", "first_principles_plant", "resolve_truth"]
+__all__ = ["PLANT_TRUTHS", "TruthPlant", "first_principles_plant", "resolve_truth"]
 
-TRUTHS = ("curve-fit", "first-principles")
-"""Names accepted by :func:`resolve_truth` (``--truth``)."""
+PLANT_TRUTHS = ("first-principles",)
+"""The truths (:data:`fahvctl.model.truth.TRUTHS`) that are plants of their own."""
 
 
 def _rebound(func, name, **globals_):
@@ -160,12 +160,15 @@ def first_principles_plant(model=None, *, engine_zeta=None, engine_omega=None) -
 
 
 def resolve_truth(name: str | None, params=None) -> TruthPlant | None:
-    """The plant for a ``--truth`` name: ``None`` (the curve fit) or a :class:`TruthPlant`.
+    """The plant for a truth name: ``None`` (the parameter set's curve fit) or a
+    :class:`TruthPlant`.
 
     Parameters
     ----------
     name : str or None
-        One of :data:`TRUTHS` (``None``: ``"curve-fit"``).
+        A name of :data:`fahvctl.model.truth.TRUTHS` (``None``: the default). Only the names
+        in :data:`PLANT_TRUTHS` give a plant; the others are curve-fit variants that
+        :func:`fahvctl.model.truth.truth_parameters` resolves.
     params : VehicleParameters, optional
         The run's parameter set; its fuel-system dynamics are used by the truth plant.
 
@@ -175,11 +178,12 @@ def resolve_truth(name: str | None, params=None) -> TruthPlant | None:
         For an unknown name.
     """
     from fahvctl.errors import InputError
+    from fahvctl.model.truth import truth_names
 
-    if name in (None, "curve-fit"):
+    if name is None or (name in truth_names() and name not in PLANT_TRUTHS):
         return None
     if name == "first-principles":
         if params is None:
             return first_principles_plant()
         return first_principles_plant(engine_zeta=params["zeta_n"], engine_omega=params["omega_n"])
-    raise InputError(f"--truth: unknown truth {name!r} (allowed: {', '.join(TRUTHS)})")
+    raise InputError(f"--truth: unknown truth {name!r} (allowed: {', '.join(truth_names())})")

@@ -344,6 +344,9 @@ def run_comparison(
         }
         tp = trim(s.velocity, s.altitude, 0.0, nominal)
         truth_tp = trim(s.velocity, s.altitude, 0.0, truth) if s.uncertainty else tp
+        from fahvctl.sim.truth import resolve_truth
+
+        plant = resolve_truth(s.truth, truth)  # a plant of its own (first-principles)
         horizon = s.t_final if t_final is None else t_final
         for name in names:
             t0 = _time.perf_counter()
@@ -360,6 +363,8 @@ def run_comparison(
             if ctrl is not None:
                 x0 = truth_tp.states if truth_tp.success else tp.states
                 try:
+                    if plant is not None:
+                        x0 = plant.initial_state(s.velocity, s.altitude)
                     result = simulate(
                         truth,
                         ctrl,
@@ -369,6 +374,7 @@ def run_comparison(
                         sample_time=sample_time,
                         record_every=record_every,
                         actuator=s.actuator(truth),
+                        plant=plant,
                     )
                 except Exception as exc:  # noqa: BLE001 - reported, the study carries on
                     design_error = f"run raised {type(exc).__name__}: {exc}"

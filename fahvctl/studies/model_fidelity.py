@@ -52,9 +52,16 @@ SENSITIVITY = {
     "friction on (Eckert, T_w = 2000 R)": {"viscous": 1.0},
     "inlet turned back to the engine axis": {"cowl_turn": 1.0},
     "elevator 4 ft higher (z = -4 ft)": {"z_center": -4.0},
-    "stiffer beam (EI x 1.5)": {"bending_stiffness": 1.5},
+    "uniform beam mode shapes (no lumped masses)": {
+        "uniform_mass": 3.0,
+        "fore_mass": 0.0,
+        "aft_mass": 0.0,
+        "stiffness_taper": 0.0,
+    },
 }
-"""Chosen numbers varied on the first-principles truth (``bending_stiffness`` scales)."""
+"""Chosen numbers varied on the first-principles truth. The beam variant changes the mode
+shapes only: the modal equations keep the set's frequencies (a scaled EI would change
+neither, since the shapes do not depend on it)."""
 
 _HEADLINE = (
     ("V final error [ft/s]", ("V_tracking", "final_error")),
@@ -431,8 +438,10 @@ def _report(doc: dict, command: str) -> str:
     for metric, _ in _HEADLINE:
         lines.append(f"| {metric} | " + " | ".join(_fmt(seed["headline"][x][metric], 4)
                                                    for x in labels) + " |")  # fmt: skip
-    lines += ["", "Run messages: " + "; ".join(f"{x}: {seed['runs'][x]['message']}"
-                                                for x in labels)]  # fmt: skip
+    lines += ["", "A run that diverged has its metrics up to the stop (the final error is the "
+              "error when it stopped).", "",
+              "Run messages: " + "; ".join(f"{x}: {seed['runs'][x]['message']}"
+                                          for x in labels)]  # fmt: skip
     if "sensitivity" in doc:
         lines += ["", "## 5. How much the conclusions depend on chosen numbers", "",
                   "Each row changes one number no public source gives, on the "

@@ -103,7 +103,7 @@ def test_stored_calibration_is_the_optimum(model):
     # oracle: re-running the calibration from the stored values does not improve the fit by
     # more than 1 % (the stored values are the least-squares optimum, not hand-set numbers)
     rigid = load_parameters("parker2007-rigid")
-    names = [n for n in calibrate.CALIBRATED if n != "wall_temperature"]
+    names = list(calibrate.CALIBRATED)
     base = calibrate.calibration_residuals(model, rigid)["rms"]
     again = calibrate.calibrate(model, rigid, names=names)
     for key in base:

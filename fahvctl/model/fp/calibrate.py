@@ -8,8 +8,10 @@ rigid first-principles forces match the confirmed Parker 2007 curve fit
 
 - ``combustion_efficiency`` and ``nozzle_area_ratio`` (engine; thrust),
 - ``chord`` and ``x_center`` (elevator; C_L^de, c_e),
-- ``x_cg`` (moment reference; C_M),
-- ``wall_temperature`` (friction level; C_D^0).
+- ``x_cg`` (moment reference; C_M).
+
+The wall temperature (friction level) is not calibrated: the shipped model is inviscid
+(docs/first-principles.md s5).
 
 Residuals are in coefficient units: lift, drag and thrust over q S, moment over q S c.
 :func:`calibration_residuals` reports them per force over the grid, so the study can show
@@ -48,7 +50,6 @@ CALIBRATED = {
     "chord": (3.0, 30.0),
     "x_center": (60.0, 100.0),
     "x_cg": (35.0, 75.0),
-    "wall_temperature": (500.0, 4000.0),
 }
 """The calibrated constants and their physical bounds (file units)."""
 

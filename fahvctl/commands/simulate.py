@@ -91,6 +91,13 @@ def register(sub) -> None:
         action="store_true",
         help="LQR option: schedule the elevator gain on dynamic pressure",
     )
+    p.add_argument(
+        "--sensors",
+        metavar="SET",
+        default=None,
+        help="what the controller measures: ideal, flight or a .toml file with a [sensors] "
+        "table (docs/sensors.md s1) (default: ideal, every state exactly)",
+    )
     add_controller_argument(p)
     add_model_argument(p)
     add_truth_argument(p)
@@ -157,6 +164,11 @@ def run(args) -> int:
         args.save = save_target(args.save)  # checked before any work
     from fahvctl.model.truth import truth_parameters
 
+    sensors = None
+    if args.sensors is not None:
+        from fahvctl.sim.sensors import load_sensors
+
+        sensors = load_sensors(args.sensors)
     params = truth_parameters(model_from_args(args), args.truth)
     tp = trim(args.velocity, args.altitude, 0.0, params)
     outside = checks.condition_outside_limits(tp)
@@ -164,6 +176,8 @@ def run(args) -> int:
         print(f"fahvctl simulate: {outside or tp.message}", file=sys.stderr)
         return 1
     options = {"schedule_dynamic_pressure": True} if args.schedule_qbar else {}
+    if _takes_sample_time(args.controller):  # discrete estimators are built for one T
+        options["sample_time"] = args.sample_time
     ctrl = create(args.controller, tp, design=args.design, **options)
     ref = prefilter_reference(
         tp.velocity, tp.altitude, delta_velocity=args.dv, delta_altitude=args.dh
@@ -188,6 +202,7 @@ def run(args) -> int:
         substeps=args.substeps,
         record_every=args.record_every,
         actuator=act,
+        sensors=sensors,
     )
     if args.save:
         args.save.parent.mkdir(parents=True, exist_ok=True)
@@ -202,3 +217,15 @@ def run(args) -> int:
         print(f"fahvctl simulate: {res.message}", file=sys.stderr)
         return 1
     return 0
+
+
+def _takes_sample_time(controller: str) -> bool:
+    """True when the controller's factory has a ``sample_time`` option."""
+    import inspect
+
+    from fahvctl.designs.registry import resolve
+
+    try:
+        return "sample_time" in inspect.signature(resolve(controller).factory()).parameters
+    except Exception:  # noqa: BLE001 - create() reports a bad name itself
+        return False

@@ -374,6 +374,7 @@ def run_comparison(
                         sample_time=sample_time,
                         record_every=record_every,
                         actuator=s.actuator(truth),
+                        sensors=s.sensors,
                         plant=plant,
                     )
                 except Exception as exc:  # noqa: BLE001 - reported, the study carries on

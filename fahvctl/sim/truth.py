@@ -40,6 +40,10 @@ def _rebound(func, name, **globals_):
     return new
 
 
+_CHAIN = ("_rk4_plant_and_reference", "_advance_sample", "_after_update")
+"""The engine's compiled functions between the plant call and the loop, callee first."""
+
+
 @functools.cache
 def _loops(plant_module_name: str):
     """The engine's compiled loop and its Python-level variant with ``physics`` rebound."""
@@ -49,13 +53,19 @@ def _loops(plant_module_name: str):
 
     plant_module = importlib.import_module(plant_module_name)
     tag = plant_module_name.rsplit(".", 1)[-1]
-    rk4 = njit(cache=True, error_model="numpy", inline="always")(
-        _rebound(engine._rk4_plant_and_reference, f"_rk4_{tag}", physics=plant_module)
-    )
-    after = njit(cache=True, error_model="numpy", inline="always")(
-        _rebound(engine._after_update, f"_after_update_{tag}", _rk4_plant_and_reference=rk4)
-    )
-    loop_py = _rebound(engine._loop_py, f"_loop_{tag}", _after_update=after)
+    # rebind the chain from the plant call up to the loop: each function gets the rebound
+    # versions of the ones it calls (the names the engine defines, in calling order)
+    rebound = {}
+    for name in _CHAIN:
+        func = getattr(engine, name, None)
+        if func is None:
+            continue
+        extra = {"physics": plant_module} if name == _CHAIN[0] else {}
+        rebound[name] = njit(cache=True, error_model="numpy", inline="always")(
+            _rebound(func, f"{name}_{tag}", **rebound, **extra)
+        )
+    after = rebound["_after_update"]
+    loop_py = _rebound(engine._loop_py, f"_loop_{tag}", **rebound)
 
     def compile_loop():
         return njit(engine._LOOP_SIGNATURE, cache=True, error_model="numpy", nogil=True)(loop_py)

@@ -73,9 +73,9 @@ def register(sub) -> None:
     t.set_defaults(func=run_sample_time)
     study_measured.register(studies)
 
-    from fahvctl.commands import model_fidelity
+    from fahvctl.commands import study_model_fidelity
 
-    model_fidelity.register(studies)
+    study_model_fidelity.register(studies)
 
 
 def _common(p, sample_time: bool = True) -> None:

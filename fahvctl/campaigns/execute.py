@@ -151,6 +151,9 @@ def run_one(spec: CampaignSpec, run_id: int, *, keep_result: bool = False) -> Ru
         return failed(f"design of {controller!r} failed: {type(exc).__name__}: {exc}")
     try:
         scen = _scenario_for(spec, inputs, condition)
+        if scen.truth == "first-principles":  # a plant of its own (fahvctl.sim.truth)
+            return failed("truth 'first-principles' is not supported in campaigns yet "
+                          "(coefficient dispersions do not apply to it)")  # fmt: skip
         truth = scen.truth_parameters()
         coeffs = {
             d.field: d.apply(truth[d.field], inputs[d.name])

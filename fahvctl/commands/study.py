@@ -73,7 +73,10 @@ def register(sub) -> None:
     t.set_defaults(func=run_sample_time)
     study_measured.register(studies)
 
-    from fahvctl.commands import study_model_fidelity
+    from fahvctl.commands.study_fdi import register as register_fdi  # issue 13
+
+    register_fdi(studies)
+    from fahvctl.commands import study_model_fidelity  # issue 16
 
     study_model_fidelity.register(studies)
 

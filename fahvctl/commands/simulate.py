@@ -187,11 +187,16 @@ def run(args) -> int:
     else:
         e = args.loss_of_effectiveness
         act = loss_of_effectiveness(params, effectiveness=(e, e), t_fault=args.fault_time)
+    from fahvctl.sim.truth import resolve_truth
+
+    plant = resolve_truth(getattr(args, "truth", None), params)
+    x0 = tp if plant is None else plant.initial_state(tp.velocity, tp.altitude)
     res = simulate(
         params,
         ctrl,
         ref,
-        x0=tp,
+        x0=x0,
+        plant=plant,
         t_final=t_final,
         sample_time=args.sample_time,
         substeps=args.substeps,

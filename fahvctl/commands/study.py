@@ -76,6 +76,9 @@ def register(sub) -> None:
     from fahvctl.commands.study_fdi import register as register_fdi  # issue 13
 
     register_fdi(studies)
+    from fahvctl.commands import study_model_fidelity  # issue 16
+
+    study_model_fidelity.register(studies)
 
 
 def _common(p, sample_time: bool = True) -> None:

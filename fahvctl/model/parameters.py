@@ -4,7 +4,9 @@ Two sets ship with the package (``fahvctl/model/data``):
 
 - ``parker2007-rigid``: the confirmed rigid curve-fit coefficients;
 - ``flexible``: the same rigid coefficients plus a ganged canard and elastic coupling whose
-  values are *illustrative* (not publicly available). Every report using it says so.
+  values are *illustrative* (not publicly available). Every report using it says so;
+- ``flexible-derived``: every coefficient fitted to the first-principles model
+  (:mod:`fahvctl.model.fp.derive`; status ``derived``).
 
 A user's own file loads by path with :func:`load_parameters`. Errors name the file, the key,
 the problem and the allowed range, on one line (:class:`ParameterError`, a
@@ -40,7 +42,7 @@ __all__ = [
     "resolve_parameters",
 ]
 
-STATUSES = ("confirmed", "reproduced", "illustrative")
+STATUSES = ("confirmed", "reproduced", "derived", "illustrative")
 """Provenance statuses, strongest first."""
 
 _ENTRY_FIELDS = ("value", "units", "status", "source")
@@ -224,9 +226,19 @@ def resolve_parameters(params: VehicleParameters | str | None) -> VehicleParamet
 
 
 def builtin_sets() -> tuple[str, ...]:
-    """Names of the parameter sets shipped with fahvctl."""
+    """Names of the parameter sets shipped with fahvctl.
+
+    ``fp-*.toml`` files in the same folder are the first-principles model's data
+    (:mod:`fahvctl.model.fp.geometry`), not parameter sets.
+    """
     files = resources.files("fahvctl.model") / "data"
-    return tuple(sorted(f.name[:-5] for f in files.iterdir() if f.name.endswith(".toml")))
+    return tuple(
+        sorted(
+            f.name[:-5]
+            for f in files.iterdir()
+            if f.name.endswith(".toml") and not f.name.startswith("fp-")
+        )
+    )
 
 
 def load_parameters(

@@ -11,6 +11,11 @@ they keep linearizing the design model of the nominal set (docs/model.md s4).
   Truth and controller model then match, which verifies a model-based law's implementation:
   the seed's law should track exactly (docs/smc-analysis.md s1).
 
+- ``"first-principles"``: the first-principles model (:mod:`fahvctl.model.fp`) is the plant;
+  the set (its full model) still gives the input and divergence limits. The plant itself is
+  resolved in the simulation layer (:func:`fahvctl.sim.truth.resolve_truth`), which starts it
+  from its own trim.
+
 Adding a truth is one entry in :data:`TRUTHS` (a name and a function of the nominal set); the
 CLI's ``--truth`` choices and the scenario key ``[maneuver] truth`` both read that table.
 """
@@ -41,6 +46,11 @@ TRUTHS: MappingProxyType[str, tuple[Callable[[VehicleParameters], VehicleParamet
                 _design_model,
                 "the controllers' design model itself (matched-model verification)",
             ),
+            "first-principles": (
+                _full,
+                "the first-principles model (fahvctl.model.fp) as the plant, from its own trim; "
+                "the set gives the limits (docs/first-principles.md s7)",
+            ),
         }
     )
 )
@@ -56,7 +66,7 @@ def truth_names() -> tuple[str, ...]:
     Examples
     --------
     >>> truth_names()
-    ('full', 'design-model')
+    ('full', 'design-model', 'first-principles')
     """
     return tuple(TRUTHS)
 

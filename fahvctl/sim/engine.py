@@ -652,6 +652,7 @@ def simulate(
     t0: float = 0.0,
     throw: bool = False,
     sensors: Sensors | None = None,
+    plant=None,
 ) -> SimulationResult:
     """Simulate the sampled-data closed loop (plant, reference, controller, actuator).
 
@@ -689,6 +690,10 @@ def simulate(
         The sensor block that writes the controller's ``y``
         (:mod:`fahvctl.sim.sensors`); default :func:`~fahvctl.sim.sensors.ideal_sensors`
         (every state measured exactly: ``y`` is a copy of ``x``).
+    plant : fahvctl.sim.truth.TruthPlant, optional
+        A truth plant other than the curve fit (the first-principles model); ``None``
+        integrates ``plant_params``' curve-fit physics. ``plant_params`` still gives the
+        input and divergence limits.
 
     Returns
     -------
@@ -761,12 +766,15 @@ def simulate(
         loop, ref_deriv = _loop, reference.deriv
     else:
         loop, ref_deriv = _python_loop_once(), _resolved(reference.deriv, REFERENCE_SIGNATURE)
+    pp = np.array(p.vector)
+    if plant is not None:  # the same loop code with another plant (fahvctl.sim.truth)
+        loop, pp = plant.loop(controller.compiled), np.concatenate([pp, plant.vector])
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,
         ref_deriv,
         reference.output,
-        np.array(p.vector),
+        pp,
         np.array(controller.params),
         np.array(reference.params),
         actuator.table(),
@@ -813,6 +821,8 @@ def simulate(
         "controller_loop": "compiled" if controller.compiled else "python",
         "wall_time_s": wall,
     }
+    if plant is not None:
+        provenance["plant"] = plant.provenance()
     result = SimulationResult(
         time=t_rec[:n],
         states=x_rec[:n],

@@ -275,17 +275,22 @@ def run_case(case: StudyCase) -> CaseResult:
     if not tp.success:
         raise ResultFailure(f"case {case.label}: {tp.message}")
     ctrl = create(case.controller, tp, design=design, **case.options)
+    from fahvctl.sim.truth import resolve_truth
+
+    plant = resolve_truth(scenario.truth, params)  # a plant of its own (first-principles)
+    x0 = tp if plant is None else plant.initial_state(scenario.velocity, scenario.altitude)
     t0 = time.perf_counter()
     res = simulate(
         params,
         ctrl,
         scenario.reference(),
-        x0=tp,
+        x0=x0,
         t_final=scenario.t_final,
         sample_time=scenario.sample_time,
         actuator=scenario.actuator(params),
         sensors=scenario.sensors,
         record_every=scenario.record_every,
+        plant=plant,
     )
     wall = time.perf_counter() - t0
     faulty = case.true_effectiveness < 1.0

@@ -9,7 +9,7 @@ elevator and canard drag and the elastic forces of the full model). On the slidi
                 + l4h sig^a4h(e_h''' + b3)).
 
 At the steady state ``e_h' = e_h'' = e_h''' = 0`` and ``e_h`` settles at the offset ``e_h0``
-where the constant terms cancel. About that point the biased terms are finite gains,
+where the constant terms cancel. About that point the biased terms are finite gains::
 
     g1 = l1h a1h |e_h0|^(a1h - 1),  g3 = l3h a3h |b2|^(a3h - 1),  g4 = l4h a4h |b3|^(a4h - 1),
 

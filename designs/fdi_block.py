@@ -247,7 +247,7 @@ def fdi_step(t, zf, y, p, dzf, out, u_law, diag, seen):
     y : ndarray, shape (13,)
         Measured state, unmeasured entries filled (:func:`fill_unmeasured`).
     p : ndarray
-        The block's parameters followed by the vehicle vector at :data:`F_VEHICLE`.
+        The block's parameters followed by the vehicle vector at ``F_VEHICLE``.
     dzf : ndarray, shape (N_FDI_STATES,)
         Written: the state rate for the engine's forward Euler.
     out : ndarray, shape (2,)

@@ -182,7 +182,7 @@ def smc_from_chain(z, y, r, p, chain, dz, out):
     """The law given its derivative chain: what :func:`smc_evaluate` does after evaluating
     the design model's chain at ``y``.
 
-    ``chain`` (:data:`~fahvctl.model.signals.N_CHAIN` entries) supplies V', V'', h', h'',
+    ``chain`` (``N_CHAIN`` (:mod:`fahvctl.model.signals`) entries) supplies V', V'', h', h'',
     h''' and f, B; a controller on measured signals (:mod:`fahvctl.designs.smc_measured`)
     overwrites the derivatives with its estimates, and adds an estimated disturbance to f,
     before calling this. Only ``z[:4]`` and ``dz[:4]`` are used.

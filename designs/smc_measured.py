@@ -20,7 +20,7 @@ controller state; the estimators are discrete updates, written as ``dz = (z_next
 time it runs at (``sample_time``, recorded in its provenance). They start at the trim: V and
 h of the trim, zero derivatives, zero disturbance.
 
-The parameter vector is the estimator block (:data:`N_ESTIMATOR_PARAMETERS` entries, ``E_*``
+The parameter vector is the estimator block (``N_ESTIMATOR_PARAMETERS`` entries, ``E_*``
 layout) followed by the law's vector (:func:`fahvctl.designs.smc.law_parameters`).
 """
 

@@ -57,6 +57,7 @@ API_GROUPS = (
     ("fahvctl.designs", "Controller designs"),
     ("fahvctl.analysis", "Analysis checks"),
     ("fahvctl.studies", "Studies and reports"),
+    ("fahvctl.campaigns", "Monte-Carlo and envelope campaigns"),
     ("fahvctl.commands", "The command line's subcommands"),
 )
 """The packages of the API reference, in the order the data flows."""

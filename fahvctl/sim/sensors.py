@@ -389,7 +389,7 @@ an air-data / inertial-navigation blend, not values from a sensor datasheet."""
 def flight_sensors(*, seed: int = 0, noise_scale: float = 1.0) -> Sensors:
     """An illustrative flight-like sensor set (docs/sensors.md s2).
 
-    V, gamma, h, alpha and Q are measured with white noise of :data:`FLIGHT_NOISE` times
+    V, gamma, h, alpha and Q are measured with white noise of ``FLIGHT_NOISE`` times
     ``noise_scale``; the engine state (Phi, Phi_dot) is measured exactly (the fuel-flow
     controller knows the fuel-equivalence ratio it is delivering, and the design model's
     derivative chain needs it); the elastic states are not measured.

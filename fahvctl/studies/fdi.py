@@ -46,7 +46,7 @@ the SMC variants, which do not feed them back, can fly)."""
 
 
 def study_sensors(seed: int, which: str = "study"):
-    """The study's sensor block (:data:`SENSOR_SETS`), seeded."""
+    """The study's sensor block (``SENSOR_SETS``), seeded."""
     if which == "flight":
         from fahvctl.sim.sensors import flight_sensors
 
@@ -342,7 +342,7 @@ def run_study(
     progress : bool
         Progress bar on stderr.
     sensors : str
-        One of :data:`SENSOR_SETS`.
+        One of ``SENSOR_SETS``.
 
     Returns
     -------

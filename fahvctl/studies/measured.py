@@ -41,7 +41,7 @@ SOURCES = ("differentiator", "eso")
 """The two estimator cases of the seed study (``derivatives`` option of the SMC)."""
 
 NOISE_SCALES = (0.0, 1e-3, 1e-2, 1e-1, 1.0)
-"""Factors on the flight sensor set's noise (:data:`fahvctl.sim.sensors.FLIGHT_NOISE`)."""
+"""Factors on the flight sensor set's noise (``fahvctl.sim.sensors.FLIGHT_NOISE``)."""
 
 WINDOW = 50.0
 """The last seconds of a run over which the miss, the cycle and the chattering are measured [s]."""

@@ -238,7 +238,7 @@ class CaseResult:
     claims: tuple[Claim, ...]
     wall_time: float
     diagnosis: Mapping = dataclasses.field(default_factory=lambda: MappingProxyType({}))
-    """Numbers the report's explanations are derived from (:func:`diagnose`)."""
+    """Numbers the report's explanations are derived from (``diagnose``)."""
     assessed_claims: tuple[Claim, ...] = ()
     """The claims under the revised criteria (``check_claims(..., revised=True)``)."""
 
@@ -324,7 +324,7 @@ def diagnose(case, params, design, tp, res) -> dict:
       condition, where the true derivatives are zero
       (:func:`fahvctl.analysis.chain_bias.chain_biases`), and the steady offsets ``e_V``,
       ``e_h`` that ``G = 0`` then predicts, beside the run's mean over the last
-      :data:`SETTLE_WINDOW`;
+      ``SETTLE_WINDOW``;
     - ``limit_cycle``: the describing-function prediction
       (:func:`fahvctl.analysis.limit_cycle.predict_limit_cycle`) and the cycle measured on
       e_h' and delta_e over the last :data:`CYCLE_WINDOW`;
@@ -386,7 +386,7 @@ CONVERGENCE_BANDS = (1.0, 10.0)
 SETTLE_WINDOW = 20.0
 """Final window [s] over which "converges" and "settles to a constant" are judged."""
 CONSTANT_TOLERANCE = 0.01
-"""Relative peak-to-peak variation over :data:`SETTLE_WINDOW` that counts as constant."""
+"""Relative peak-to-peak variation over ``SETTLE_WINDOW`` that counts as constant."""
 BAND_FRACTION = 0.1
 """Half-width of the settled band of s after the fault, as a fraction of the fault
 transient's peak |s - s_final| (a tenth: what is left is small *compared with the fault's own
@@ -407,8 +407,8 @@ def settled_band(time, s, t_fault: float, t_end: float) -> dict:
     Returns
     -------
     dict
-        ``center`` (mean over the last :data:`SETTLE_WINDOW`), ``transient_peak``
-        (max |s - center| after the fault), ``half_width`` (:data:`BAND_FRACTION` of it),
+        ``center`` (mean over the last ``SETTLE_WINDOW``), ``transient_peak``
+        (max |s - center| after the fault), ``half_width`` (``BAND_FRACTION`` of it),
         ``final_half_range`` (half the peak-to-peak over the last window), ``settle_time``
         (the last time after the fault when |s - center| exceeds the band, or ``t_fault``)
         and ``settled`` (that time lies before the last window).
@@ -714,7 +714,7 @@ def ablation_cases(head: StudyCase) -> list[StudyCase]:
     - ``-matched-projection`` and ``-calibrated-projection``: theta_hat kept >= 1 (s2);
     - ``-virtual``: the same E1 = E2 fault on the virtual input U instead of the actuators
       (or the reverse), which cannot change anything (s4);
-    - ``-unequal-E`` and ``-unequal-E-virtual``: E = :data:`UNEQUAL_EFFECTIVENESS` at both
+    - ``-unequal-E`` and ``-unequal-E-virtual``: E = ``UNEQUAL_EFFECTIVENESS`` at both
       locations, where it can.
     """
     label = head.label

@@ -94,7 +94,7 @@ def trim_fp(
     Parameters
     ----------
     model : FirstPrinciplesModel
-        The model (its :attr:`~FirstPrinciplesModel.flexible` flag is used).
+        The model (its ``flexible`` flag is used).
     velocity, altitude : float
         Flight condition [ft/s], [ft].
     guess : tuple of float

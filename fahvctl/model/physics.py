@@ -33,6 +33,8 @@ __all__ = [
     "N_OUTPUTS",
     "forces",
     "derivatives",
+    "motion",
+    "output_vector",
     "rhs",
     "rhs_into",
     "outputs",
@@ -186,6 +188,71 @@ def forces(V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p):
 
 
 @njit(**_JIT_INLINE)
+def motion(
+    V, gamma, alpha, Q, eta1, eta1_dot, eta2, eta2_dot, eta3, eta3_dot, Phi, Phi_dot, Phi_c,
+    lift, drag, thrust, moment, n1, n2, n3,
+    m, g, inertia_yy, zeta_m, omega_1, omega_2, omega_3, omega_n, zeta_n,
+):  # fmt: skip
+    """The equations of motion given the forces: rigid body, elastic modes and fuel system
+    (docs/model.md s2). Written once, shared by every plant whose forces differ (the curve fit
+    here, the first-principles model of :mod:`fahvctl.model.fp`).
+
+    Parameters
+    ----------
+    V, gamma, alpha, Q, eta1, eta1_dot, eta2, eta2_dot, eta3, eta3_dot, Phi, Phi_dot : float
+        Plant state, in :data:`STATE_NAMES` units (the altitude does not enter).
+    Phi_c : float
+        Fuel-equivalence ratio command [-].
+    lift, drag, thrust : float
+        Forces per unit span [lbf/ft].
+    moment : float
+        Pitching moment per unit span [lbf ft/ft].
+    n1, n2, n3 : float
+        Generalized modal forces [per unit modal mass].
+    m : float
+        Mass per unit span [slug/ft].
+    g : float
+        Gravitational acceleration [ft/s^2].
+    inertia_yy : float
+        Pitch inertia per unit span [slug ft^2/ft].
+    zeta_m, omega_1, omega_2, omega_3 : float
+        Modal damping [-] and frequencies [rad/s].
+    omega_n, zeta_n : float
+        Fuel-system natural frequency [rad/s] and damping [-].
+
+    Returns
+    -------
+    tuple of float
+        The 13 state derivatives, in :data:`STATE_NAMES` order.
+    """
+    V_dot = (thrust * cos(alpha) - drag) / m - g * sin(gamma)
+    gamma_dot = (lift + thrust * sin(alpha)) / (m * V) - g * cos(gamma) / V
+    h_dot = V * sin(gamma)
+    alpha_dot = Q - gamma_dot
+    Q_dot = moment / inertia_yy
+    eta1_ddot = -2.0 * zeta_m * omega_1 * eta1_dot - omega_1 * omega_1 * eta1 + n1
+    eta2_ddot = -2.0 * zeta_m * omega_2 * eta2_dot - omega_2 * omega_2 * eta2 + n2
+    eta3_ddot = -2.0 * zeta_m * omega_3 * eta3_dot - omega_3 * omega_3 * eta3 + n3
+    wn = omega_n
+    Phi_ddot = -2.0 * zeta_n * wn * Phi_dot - wn * wn * Phi + wn * wn * Phi_c
+    return (
+        V_dot,
+        gamma_dot,
+        h_dot,
+        alpha_dot,
+        Q_dot,
+        eta1_dot,
+        eta1_ddot,
+        eta2_dot,
+        eta2_ddot,
+        eta3_dot,
+        eta3_ddot,
+        Phi_dot,
+        Phi_ddot,
+    )
+
+
+@njit(**_JIT_INLINE)
 def derivatives(
     V,
     gamma,
@@ -225,37 +292,12 @@ def derivatives(
     qbar, lift, drag, thrust, moment, n1, n2, n3, delta_c = forces(
         V, h, alpha, delta_e, Phi, eta1, eta2, eta3, p
     )
-    m = p[ix.MASS]
-    g = p[ix.GRAVITY]
-    V_dot = (thrust * cos(alpha) - drag) / m - g * sin(gamma)
-    gamma_dot = (lift + thrust * sin(alpha)) / (m * V) - g * cos(gamma) / V
-    h_dot = V * sin(gamma)
-    alpha_dot = Q - gamma_dot
-    Q_dot = moment / p[ix.INERTIA_YY]
-    zm = p[ix.ZETA_M]
-    w1 = p[ix.OMEGA_1]
-    w2 = p[ix.OMEGA_2]
-    w3 = p[ix.OMEGA_3]
-    eta1_ddot = -2.0 * zm * w1 * eta1_dot - w1 * w1 * eta1 + n1
-    eta2_ddot = -2.0 * zm * w2 * eta2_dot - w2 * w2 * eta2 + n2
-    eta3_ddot = -2.0 * zm * w3 * eta3_dot - w3 * w3 * eta3 + n3
-    wn = p[ix.OMEGA_N]
-    Phi_ddot = -2.0 * p[ix.ZETA_N] * wn * Phi_dot - wn * wn * Phi + wn * wn * Phi_c
-    return (
-        V_dot,
-        gamma_dot,
-        h_dot,
-        alpha_dot,
-        Q_dot,
-        eta1_dot,
-        eta1_ddot,
-        eta2_dot,
-        eta2_ddot,
-        eta3_dot,
-        eta3_ddot,
-        Phi_dot,
-        Phi_ddot,
-    )
+    return motion(
+        V, gamma, alpha, Q, eta1, eta1_dot, eta2, eta2_dot, eta3, eta3_dot, Phi, Phi_dot,
+        Phi_c, lift, drag, thrust, moment, n1, n2, n3,
+        p[ix.MASS], p[ix.GRAVITY], p[ix.INERTIA_YY], p[ix.ZETA_M],
+        p[ix.OMEGA_1], p[ix.OMEGA_2], p[ix.OMEGA_3], p[ix.OMEGA_N], p[ix.ZETA_N],
+    )  # fmt: skip
 
 
 @njit(**_JIT)
@@ -289,6 +331,48 @@ def rhs(x, u, p):
     return out
 
 
+@njit(**_JIT_INLINE)
+def output_vector(x, qbar, lift, drag, thrust, moment, delta_c):
+    """The plant's output vector (:data:`OUTPUT_NAMES`) from its state and forces; shared by
+    every plant whose forces differ (:mod:`fahvctl.model.fp`).
+
+    Parameters
+    ----------
+    x : ndarray, shape (13,)
+        Plant state.
+    qbar : float
+        Dynamic pressure [lbf/ft^2].
+    lift, drag, thrust : float
+        Forces per unit span [lbf/ft].
+    moment : float
+        Pitching moment per unit span [lbf ft/ft].
+    delta_c : float
+        Canard deflection [rad] (zero for a plant without a canard).
+
+    Returns
+    -------
+    ndarray, shape (16,)
+    """
+    y = np.empty(16)
+    y[0] = x[0]
+    y[1] = x[2]
+    y[2] = x[1]
+    y[3] = x[3]
+    y[4] = x[4]
+    y[5] = x[3] + x[1]
+    y[6] = qbar
+    y[7] = lift
+    y[8] = drag
+    y[9] = thrust
+    y[10] = moment
+    y[11] = delta_c
+    y[12] = x[11]
+    y[13] = x[5]
+    y[14] = x[7]
+    y[15] = x[9]
+    return y
+
+
 @njit(**_JIT)
 def outputs(x, u, p):
     """Plant outputs (:data:`OUTPUT_NAMES`). Finite at zero input by construction.
@@ -309,24 +393,7 @@ def outputs(x, u, p):
     qbar, lift, drag, thrust, moment, n1, n2, n3, delta_c = forces(
         x[0], x[2], x[3], u[1], x[11], x[5], x[7], x[9], p
     )
-    y = np.empty(16)
-    y[0] = x[0]
-    y[1] = x[2]
-    y[2] = x[1]
-    y[3] = x[3]
-    y[4] = x[4]
-    y[5] = x[3] + x[1]
-    y[6] = qbar
-    y[7] = lift
-    y[8] = drag
-    y[9] = thrust
-    y[10] = moment
-    y[11] = delta_c
-    y[12] = x[11]
-    y[13] = x[5]
-    y[14] = x[7]
-    y[15] = x[9]
-    return y
+    return output_vector(x, qbar, lift, drag, thrust, moment, delta_c)
 
 
 def symbolic(namespace):
@@ -358,5 +425,6 @@ def symbolic(namespace):
     env["_modal_force"] = types.FunctionType(_modal_force.py_func.__code__, env, "_modal_force")
     sym_forces = types.FunctionType(forces.py_func.__code__, env, "forces")
     env["forces"] = sym_forces
+    env["motion"] = types.FunctionType(motion.py_func.__code__, env, "motion")
     sym_derivatives = types.FunctionType(derivatives.py_func.__code__, env, "derivatives")
     return sym_forces, sym_derivatives

@@ -26,7 +26,7 @@ from math import atan, cos, exp, sin, sqrt, tan
 import numpy as np
 from numba import njit
 
-from fahvctl.model import layout
+from fahvctl.model import layout, physics
 from fahvctl.model.fp import gasdyn, scramjet
 from fahvctl.model.fp import geometry as gx
 
@@ -306,32 +306,18 @@ def derivatives_into(x, u, q, out):
         Destination.
     """
     V = x[0]
-    gamma = x[1]
     alpha = x[3]
     _, lift, drag, thrust, moment, n1, n2, n3, _, _ = forces(
         V, x[2], alpha, x[4], u[1], x[11], x[5], x[7], x[9], x[6], x[8], x[10], q
     )
-    m = q[gx.P_MASS]
-    grav = q[gx.P_GRAVITY]
-    gamma_dot = (lift + thrust * sin(alpha)) / (m * V) - grav * cos(gamma) / V
-    out[0] = (thrust * cos(alpha) - drag) / m - grav * sin(gamma)
-    out[1] = gamma_dot
-    out[2] = V * sin(gamma)
-    out[3] = x[4] - gamma_dot
-    out[4] = moment / q[gx.P_IYY]
-    zm = q[gx.P_ZETA_M]
-    w1 = q[gx.P_OMEGA_1]
-    w2 = q[gx.P_OMEGA_2]
-    w3 = q[gx.P_OMEGA_3]
-    out[5] = x[6]
-    out[6] = -2.0 * zm * w1 * x[6] - w1 * w1 * x[5] + n1
-    out[7] = x[8]
-    out[8] = -2.0 * zm * w2 * x[8] - w2 * w2 * x[7] + n2
-    out[9] = x[10]
-    out[10] = -2.0 * zm * w3 * x[10] - w3 * w3 * x[9] + n3
-    wn = q[gx.P_OMEGA_N]
-    out[11] = x[12]
-    out[12] = -2.0 * q[gx.P_ZETA_N] * wn * x[12] - wn * wn * (x[11] - u[0])
+    d = physics.motion(
+        V, x[1], alpha, x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12], u[0],
+        lift, drag, thrust, moment, n1, n2, n3,
+        q[gx.P_MASS], q[gx.P_GRAVITY], q[gx.P_IYY], q[gx.P_ZETA_M],
+        q[gx.P_OMEGA_1], q[gx.P_OMEGA_2], q[gx.P_OMEGA_3], q[gx.P_OMEGA_N], q[gx.P_ZETA_N],
+    )  # fmt: skip
+    for i in range(13):
+        out[i] = d[i]
 
 
 @njit(**_JIT_INLINE)
@@ -356,21 +342,4 @@ def outputs(x, u, q):
     qbar, lift, drag, thrust, moment, _, _, _, _, _ = forces(
         x[0], x[2], x[3], x[4], u[1], x[11], x[5], x[7], x[9], x[6], x[8], x[10], q
     )
-    y = np.empty(16)
-    y[0] = x[0]
-    y[1] = x[2]
-    y[2] = x[1]
-    y[3] = x[3]
-    y[4] = x[4]
-    y[5] = x[3] + x[1]
-    y[6] = qbar
-    y[7] = lift
-    y[8] = drag
-    y[9] = thrust
-    y[10] = moment
-    y[11] = 0.0
-    y[12] = x[11]
-    y[13] = x[5]
-    y[14] = x[7]
-    y[15] = x[9]
-    return y
+    return physics.output_vector(x, qbar, lift, drag, thrust, moment, 0.0)

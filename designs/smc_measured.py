@@ -100,7 +100,7 @@ class Tuning:
     ----------
     L_V, L_h : float
         Differentiator bounds [ft/s^4] on the mismatch of V''' and h'''' (model-aided) or
-        on |V'''| and |h''''| (model-free).
+        on ``|V'''|`` and ``|h''''|`` (model-free).
     eps_V, eps_h : float
         High-gain observer parameters e [s].
     omega_V, omega_h : float

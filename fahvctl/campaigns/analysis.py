@@ -147,7 +147,7 @@ class MetricSummary:
     finite : int
         Completed runs with a finite value.
     percentiles : dict
-        ``{percent: value}`` for :data:`PERCENTILES` (NaN without finite values).
+        ``{percent: value}`` for ``PERCENTILES`` (NaN without finite values).
     worst : float
         Largest finite value (NaN without one).
     """

@@ -26,7 +26,7 @@ Executors (``backend``):
     The driver itself, one batch after the other (``workers = 1`` means this).
 ``"dask"``
     ``scheduler = "tcp://HOST:PORT"`` submits the batches to that Dask distributed scheduler;
-    ``scheduler = "local"`` starts a :class:`distributed.LocalCluster` of ``workers``
+    ``scheduler = "local"`` starts a ``distributed.LocalCluster`` of ``workers``
     single-threaded worker processes on the loopback interface. Tasks carry ``retries``, so a
     batch whose worker died runs again elsewhere; a batch that finishes twice is stored
     once (the store ignores a run id it holds).
@@ -356,7 +356,7 @@ def run_campaign(
     scheduler : str, optional
         ``"tcp://HOST:PORT"`` (a Dask scheduler) or ``"local"`` (a Dask LocalCluster).
     backend : str, optional
-        One of :data:`BACKENDS` (default ``"dask"`` with a scheduler, else ``"processes"``).
+        One of ``BACKENDS`` (default ``"dask"`` with a scheduler, else ``"processes"``).
     resume : bool, optional
         Complete a campaign already in ``out`` (the same spec), running only the run ids it
         does not hold.

@@ -54,9 +54,9 @@ def register(campaign_sub) -> None:
         action="append",
         default=[],
         metavar="REQ",
-        help="a requirement on a metric, METRIC<=LIMIT, METRIC>=LIMIT or |METRIC|<=LIMIT "
-        "(repeatable); the report then gives the rate of completed runs that meet them all "
-        "(default: none, completion only)",
+        help="a requirement on a metric, METRIC<=LIMIT or METRIC>=LIMIT, with the name "
+        "between vertical bars to bound its magnitude (repeatable); the report then gives the "
+        "rate of completed runs that meet them all (default: none, completion only)",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=run_report)

@@ -408,9 +408,9 @@ def settled_band(time, s, t_fault: float, t_end: float) -> dict:
     -------
     dict
         ``center`` (mean over the last ``SETTLE_WINDOW``), ``transient_peak``
-        (max |s - center| after the fault), ``half_width`` (``BAND_FRACTION`` of it),
+        (max ``|s - center|`` after the fault), ``half_width`` (``BAND_FRACTION`` of it),
         ``final_half_range`` (half the peak-to-peak over the last window), ``settle_time``
-        (the last time after the fault when |s - center| exceeds the band, or ``t_fault``)
+        (the last time after the fault when ``|s - center|`` exceeds the band, or ``t_fault``)
         and ``settled`` (that time lies before the last window).
 
     Examples

@@ -68,7 +68,9 @@ TARGETS = {
 # --- the floor: same physics, constant inputs, no engine machinery --------------------------
 
 
-@njit(cache=True)
+# Not cached: numba's cache would not notice a change of the physics compiled into it (the
+# engine guards against that with fahvctl.jitcache; a benchmark baseline must never be stale).
+@njit
 def floor_loop(x0, u, p, n, h):
     """``n`` RK4 steps of ``rhs_into`` with the input ``u`` held; returns the final state."""
     x = x0.copy()

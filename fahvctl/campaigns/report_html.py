@@ -9,18 +9,17 @@ style sheet is inline, so the page has no external resource and opens offline.
 
 from __future__ import annotations
 
-import base64
 import dataclasses
 import html
-import io
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
 from fahvctl.campaigns import analysis, envelope, export, plots, requirements, sensitivity
 from fahvctl.provenance import jsonable
+from fahvctl.studies.html import png_base64
+from fahvctl.studies.html import table as html_table
 
 __all__ = ["KEY_METRICS", "MAX_CERTIFIED_POINTS", "CampaignReport", "build_report", "write_report"]
 
@@ -240,43 +239,11 @@ def build_report(
     )
 
 
-def _fmt(v, digits=4) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool | np.bool_):
-        return "yes" if v else "no"
-    if isinstance(v, float | np.floating):
-        v = float(v)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return f"{v:.{digits}g}"
-    return str(v)
-
-
-def _table(headers, rows, left=1) -> str:
-    th = "".join(
-        f"<th class='l'>{html.escape(h)}</th>" if i < left else f"<th>{html.escape(h)}</th>"
-        for i, h in enumerate(headers)
-    )
-    body = []
-    for row in rows:
-        cells = []
-        for i, v in enumerate(row):
-            cls = " class='l'" if i < left or isinstance(v, str) else ""
-            cells.append(f"<td{cls}>{html.escape(_fmt(v))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{th}</tr>{''.join(body)}</table>"
-
-
 def _img(fig, alt: str) -> str:
     import matplotlib.pyplot as plt
 
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
+    b64 = png_base64(fig)
     plt.close(fig)
-    b64 = base64.b64encode(buf.getvalue()).decode("ascii")
     return f"<img alt='{html.escape(alt)}' src='data:image/png;base64,{b64}'>"
 
 
@@ -311,7 +278,7 @@ def render_html(rep: CampaignReport, table) -> str:
         sc = s.status_counts
         rows.append([s.controller, s.scenario, s.n, s.successes, sc.get("diverged", 0),
                      sc.get("error", 0), s.rate, s.ci[0], s.ci[1]])  # fmt: skip
-    parts.append(_table(["controller", "scenario", "runs", "ok", "diverged", "error",
+    parts.append(html_table(["controller", "scenario", "runs", "ok", "diverged", "error",
                          "rate", "95 % low", "95 % high"], rows, left=2))  # fmt: skip
     if rep.requirements:
         texts = [r.text() for r in rep.requirements]
@@ -328,7 +295,7 @@ def render_html(rep: CampaignReport, table) -> str:
             for m in rep.met
         ]  # fmt: skip
         parts.append(
-            _table(
+            html_table(
                 ["controller", "scenario", "runs", "completed", "met", "rate", "95 % low",
                  "95 % high", *(f"fail {t}" for t in texts)],
                 rows,
@@ -354,7 +321,7 @@ def render_html(rep: CampaignReport, table) -> str:
             "out of runs drawn, with the exact 95 % interval of the rate.</p>"
         )
         rows = [[*combo, *(by.get(k, "") for k in ctrls)] for combo, by in cells.items()]
-        parts.append(_table([*names, *ctrls], rows, left=len(names) + len(ctrls)))
+        parts.append(html_table([*names, *ctrls], rows, left=len(names) + len(ctrls)))
     parts.append("<h2>Metric percentiles (completed runs)</h2>")
     heads = ["controller", "scenario", "metric", "finite", "p5", "median", "p95", "max"]
 
@@ -369,16 +336,16 @@ def render_html(rep: CampaignReport, table) -> str:
         return rows
 
     key = set(KEY_METRICS) | {rep.metric}
-    parts.append(_table(heads, percentile_rows(lambda n: n in key), left=3))
+    parts.append(html_table(heads, percentile_rows(lambda n: n in key), left=3))
     parts.append(
         "<details><summary>Every metric</summary>"
-        + _table(heads, percentile_rows(lambda n: True), left=3)
+        + html_table(heads, percentile_rows(lambda n: True), left=3)
         + "</details>"
     )
     if rep.metric:
         parts.append(_img(plots.metric_histograms(table, rep.metric), f"{rep.metric} histogram"))
     parts.append(f"<h2>Worst runs (by {html.escape(str(rep.metric))}; failures first)</h2>")
-    parts.append(_table(
+    parts.append(html_table(
         ["run", "controller", "scenario", "status", "reason", "t_fail s", "value",
          "reproduce with"],
         [[w.run_id, w.controller, w.scenario, w.status, w.reason, w.t_fail, w.value, w.command]
@@ -402,7 +369,7 @@ def render_html(rep: CampaignReport, table) -> str:
                          c.det_B,
                          c.cond_B, c.lqr_max_real, c.lmi_success, c.lmi_max_real,
                          c.lmi_worst_eigenvalue, c.lmi_decay_margin, c.passed])  # fmt: skip
-        parts.append(_table(["V ft/s", "h ft", "trim checks failed", "trim alpha deg", "det B",
+        parts.append(html_table(["V ft/s", "h ft", "trim checks failed", "trim alpha deg", "det B",
                              "cond B",
                              "LQR max Re 1/s", "LMI certified", "LMI max Re 1/s",
                              "worst LMI eig", "decay margin 1/s", "passed"],
@@ -413,7 +380,7 @@ def render_html(rep: CampaignReport, table) -> str:
             "<p>Slowest closed-loop eigenvalues [1/s] (LQR on its 15-state "
             "linearization; LMI at its nominal vertex, elastic modes included):</p>"
         )
-        parts.append(_table(["V ft/s", "h ft", "LQR", "LMI", "LMI certificate"], rows, left=0))
+        parts.append(html_table(["V ft/s", "h ft", "LQR", "LMI", "LMI certificate"], rows, left=0))
     parts.append("<h2>Sensitivity</h2>")
     parts.append(
         "<p>Spearman rank correlation of the success flag (all runs) and of each "
@@ -436,13 +403,13 @@ def render_html(rep: CampaignReport, table) -> str:
         heads = ["input"]
         for metric in shown:
             heads += [f"rho {metric}", "p"]
-        parts.append(_table(heads, rows, left=1))
+        parts.append(html_table(heads, rows, left=1))
         parts.append(f"<p>Sobol indices: {html.escape(s.layout)}.</p>")
         sob = [r for r in s.sobol if r.available]
         if sob:
             rows = [[r.metric, n, r.S1[n], r.S1_conf[n], r.ST[n], r.ST_conf[n]]
                     for r in sob for n in s.inputs]  # fmt: skip
-            parts.append(_table(["metric", "input", "S1", "+/-", "ST", "+/-"], rows, left=2))
+            parts.append(html_table(["metric", "input", "S1", "+/-", "ST", "+/-"], rows, left=2))
         elif s.sobol:
             reasons = sorted({r.reason for r in s.sobol if r.reason != s.layout})
             for why in reasons:

@@ -7,15 +7,15 @@ resource and opens offline.
 
 from __future__ import annotations
 
-import base64
 import csv
 import html
-import io
 import json
 import math
 from pathlib import Path
 
 import numpy as np
+
+from fahvctl.studies.html import png_base64, table
 
 __all__ = ["metrics_rows", "write_csv", "write_html", "write_report"]
 
@@ -28,20 +28,6 @@ th{background:#eee} td.l,th.l{text-align:left}
 .fail{color:#a00;font-weight:bold} img{max-width:100%;border:1px solid #ddd}
 pre{background:#f6f6f6;padding:0.6em;overflow-x:auto;font-size:0.8em}
 """
-
-
-def _fmt(v, digits=4) -> str:
-    if v is None:
-        return ""
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf"
-        return f"{v:.{digits}g}"
-    return str(v)
 
 
 _TRACKING_KEYS = (
@@ -120,12 +106,6 @@ def write_csv(comparison, out_dir: str | Path) -> list[Path]:
     return paths
 
 
-def _png(fig) -> str:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=80)
-    return base64.b64encode(buf.getvalue()).decode("ascii")
-
-
 def _figures(comparison, scenario) -> list[tuple[str, str]]:
     import matplotlib
 
@@ -167,24 +147,9 @@ def _figures(comparison, scenario) -> list[tuple[str, str]]:
         axes[-1].set_xlabel("t [s]")
         axes[0].legend(fontsize=7, ncol=4, loc="best")
         fig.tight_layout()
-        out.append((title, _png(fig)))
+        out.append((title, png_base64(fig)))
         plt.close(fig)
     return out
-
-
-def _table(headers, rows, left=1) -> str:
-    th = "".join(
-        f"<th class='l'>{html.escape(h)}</th>" if i < left else f"<th>{html.escape(h)}</th>"
-        for i, h in enumerate(headers)
-    )
-    body = []
-    for row in rows:
-        cells = []
-        for i, v in enumerate(row):
-            cls = " class='l'" if i < left or isinstance(v, str) else ""
-            cells.append(f"<td{cls}>{html.escape(_fmt(v))}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><tr>{th}</tr>{''.join(body)}</table>"
 
 
 def write_html(comparison, path: str | Path) -> Path:
@@ -216,7 +181,7 @@ def write_html(comparison, path: str | Path) -> Path:
             "real vehicle's.</div>"
         )
     parts.append("<h2>Controllers</h2>")
-    parts.append(_table(
+    parts.append(table(
         ["controller", "description", "design file", "sha256"],
         [[n, d["description"], d["file"], (d["sha256"] or "")[:16]]
          for n, d in prov["designs"].items()],
@@ -236,7 +201,7 @@ def write_html(comparison, path: str | Path) -> Path:
         parts.append("<h3>Ranking</h3>")
         best, sentence = verdict(comparison, s.name)
         parts.append(f"<p class='{'verdict' if best else 'fail'}'>{html.escape(sentence)}.</p>")
-        parts.append(_table(["rank", "controller", "score", "reason"],
+        parts.append(table(["rank", "controller", "score", "reason"],
                             comparison.rankings[s.name], left=0))  # fmt: skip
         rows = []
         for r in comparison.runs:
@@ -260,7 +225,7 @@ def write_html(comparison, path: str | Path) -> Path:
                 m.get("states", {}).get("peak_abs_eta1"),
             ])  # fmt: skip
         parts.append("<h3>Metrics and constraints</h3>")
-        parts.append(_table(
+        parts.append(table(
             ["controller", "status", "max|e_V| ft/s", "max|e_h| ft", "IAE V", "IAE h",
              "sat Phi s", "sat delta_e s", "alpha min deg", "alpha max deg", "alpha in band",
              "max|eta1|"], rows, left=2))  # fmt: skip

@@ -13,6 +13,7 @@ import sys
 import textwrap
 import threading
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -218,7 +219,10 @@ def test_kill_the_driver_and_resume(tmp_path):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     cmd = [sys.executable, "-m", "fahvctl.cli", "campaign", "run", str(spec_file),
            "--out", str(out), "--workers", "1", "--batch-size", "1", "--no-progress"]  # fmt: skip
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    # cwd: not the repository root, whose fahvctl/ (without designs/) would shadow the install
+    proc = subprocess.Popen(
+        cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=Path(__file__).parent
+    )
     stored = 0
     deadline = time.monotonic() + 120
     try:
@@ -232,8 +236,11 @@ def test_kill_the_driver_and_resume(tmp_path):
                     continue
                 if stored >= 3:
                     break
+        assert proc.poll() is None, "the driver ended early: " + proc.stderr.read().decode()
         os.kill(proc.pid, signal.SIGKILL)  # mid-campaign, between or inside a commit
     finally:
+        if proc.poll() is None:
+            proc.kill()
         proc.wait(timeout=30)
     assert 3 <= stored < 24, "the driver must be killed mid-campaign"
     partial = load_table(out)  # the store is whole: every stored run is a complete record

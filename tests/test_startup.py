@@ -12,6 +12,7 @@ import json
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -42,6 +43,7 @@ def _fresh(body: str, heavy: tuple[str, ...], extra: str) -> dict:
         text=True,
         timeout=600,
         check=False,
+        cwd=Path(__file__).parent,  # not the repository root: its fahvctl/ would shadow
     )
     assert done.returncode == 0, done.stderr
     return json.loads(done.stdout.strip().splitlines()[-1])

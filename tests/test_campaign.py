@@ -285,7 +285,7 @@ def test_corrupt_store_is_refused_by_the_command(tmp_path, capsys):
     ("argv", "message"),
     [
         (["--scheduler", "10.0.0.1:8786"], "is not a scheduler address"),
-        (["--workers", "0"], "expected a positive integer"),
+        (["--workers", "0"], "must be at least 1"),
     ],
 )
 def test_bad_run_arguments_exit_2(tmp_path, capsys, argv, message):

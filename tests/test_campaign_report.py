@@ -6,12 +6,12 @@ import json
 import math
 import os
 import re
-import shutil
 import subprocess
 import tempfile
 
 import numpy as np
 import pytest
+from browser import CHECK_SCRIPT, chromium
 
 from fahvctl.campaigns import analysis, envelope, export, sensitivity
 from fahvctl.campaigns.report_html import write_report
@@ -228,24 +228,9 @@ def test_report_from_a_store_on_the_cli(tmp_path, capsys):
     assert main(["campaign", "report", str(tmp_path / "none")]) == 2
 
 
-def _chromium():
-    return shutil.which("chromium") or (
-        "/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None
-    )
-
-
-_CHECK_SCRIPT = (
-    "<script>window.addEventListener('load',function(){var im=document.images,n=0;"
-    "for(var k=0;k<im.length;k++){if(im[k].complete&&im[k].naturalWidth>0)n++;}"
-    "var d=document.createElement('div');d.id='imgcheck';"
-    "d.textContent='IMAGES LOADED '+n+' OF '+im.length;document.body.appendChild(d);});"
-    "</script>"
-)
-
-
 @pytest.mark.browser
 def test_campaign_report_renders_in_headless_chromium(report, tmp_path):
-    exe = _chromium()
+    exe = chromium()
     if exe is None:
         if os.environ.get("FAHVCTL_REQUIRE_BROWSER") == "1":
             pytest.fail("chromium not found and FAHVCTL_REQUIRE_BROWSER=1")
@@ -253,7 +238,7 @@ def test_campaign_report_renders_in_headless_chromium(report, tmp_path):
     html_text = report[1]["html"].read_text()
     n_img = html_text.count("<img ")
     check = tmp_path / "check.html"
-    check.write_text(html_text.replace("</body>", _CHECK_SCRIPT + "</body>"))
+    check.write_text(html_text.replace("</body>", CHECK_SCRIPT + "</body>"))
     profile = tempfile.mkdtemp(dir=tmp_path)
     res = subprocess.run(
         [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",

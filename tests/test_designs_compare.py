@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -11,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from browser import CHECK_SCRIPT, chromium
 
 from fahvctl.errors import InputError
 from fahvctl.model.trim import trim
@@ -234,21 +234,6 @@ def test_compare_cli_reports_divergence_and_exit_codes(tmp_path):
     assert bad.returncode == 2 and "unknown controller" in bad.stderr
 
 
-def _chromium():
-    return shutil.which("chromium") or (
-        "/usr/bin/chromium" if os.path.exists("/usr/bin/chromium") else None
-    )
-
-
-_CHECK_SCRIPT = (
-    "<script>window.addEventListener('load',function(){var im=document.images,n=0;"
-    "for(var k=0;k<im.length;k++){if(im[k].complete&&im[k].naturalWidth>0)n++;}"
-    "var d=document.createElement('div');d.id='imgcheck';"
-    "d.textContent='IMAGES LOADED '+n+' OF '+im.length;document.body.appendChild(d);});"
-    "</script>"
-)
-
-
 @pytest.mark.browser
 def test_report_renders_in_headless_chromium(tmp_path):
     import re
@@ -256,7 +241,7 @@ def test_report_renders_in_headless_chromium(tmp_path):
     from fahvctl.studies.compare import run_comparison
     from fahvctl.studies.report_html import write_report
 
-    exe = _chromium()
+    exe = chromium()
     if exe is None:
         if os.environ.get("FAHVCTL_REQUIRE_BROWSER") == "1":
             pytest.fail("chromium not found and FAHVCTL_REQUIRE_BROWSER=1")
@@ -267,7 +252,7 @@ def test_report_renders_in_headless_chromium(tmp_path):
     assert "http://" not in html_text and "https://" not in html_text  # self-contained
     n_img = html_text.count("<img ")
     check = tmp_path / "check.html"
-    check.write_text(html_text.replace("</body>", _CHECK_SCRIPT + "</body>"))
+    check.write_text(html_text.replace("</body>", CHECK_SCRIPT + "</body>"))
     profile = tempfile.mkdtemp(dir=tmp_path)
     res = subprocess.run(
         [exe, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",

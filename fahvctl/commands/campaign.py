@@ -17,22 +17,11 @@ import importlib
 import sys
 from pathlib import Path
 
+from fahvctl.commands.common import positive_int
 from fahvctl.errors import InputError, ResultFailure
 
 REPORT_MODULE = "fahvctl.commands.campaign_report"
 """The module that provides ``fahvctl campaign report`` (``register(subparsers)``)."""
-
-
-def _positive_int(text: str) -> int:
-    import argparse
-
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def _run_id(text: str) -> int:
@@ -56,7 +45,7 @@ def register(sub) -> None:
     r.add_argument("spec", metavar="SPEC", help="campaign file (.toml) or built-in example name")
     r.add_argument("--out", required=True, metavar="DIR", help="campaign folder")
     r.add_argument(
-        "--workers", type=_positive_int, default=None, metavar="N",
+        "--workers", type=positive_int, default=None, metavar="N",
         help="worker processes (default: the number of CPUs; 1 runs in this process)",
     )  # fmt: skip
     r.add_argument(
@@ -70,7 +59,7 @@ def register(sub) -> None:
         help="local executor when no --scheduler is given (default: processes)",
     )  # fmt: skip
     r.add_argument("--resume", action="store_true", help="complete the campaign in DIR")
-    r.add_argument("--batch-size", type=_positive_int, default=None, metavar="N",
+    r.add_argument("--batch-size", type=positive_int, default=None, metavar="N",
                    help="runs per task (default: about 1.5 s of work)")  # fmt: skip
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.set_defaults(func=run)

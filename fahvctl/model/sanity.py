@@ -8,17 +8,26 @@ elevator and ``Phi`` limits, with unit modal deflections so that every coupling 
 Every value must be finite and below :data:`BOUND` in magnitude. When one is not, the key to
 blame is found by resetting the suspicious coefficients, one at a time, to the built-in
 ``flexible`` values and evaluating again.
+
+The state derivative is the compiled :func:`~fahvctl.model.physics.rhs_into` (the trim and
+the engine need that compile anyway); the outputs are the very code objects of
+:func:`~fahvctl.model.physics.outputs` run at Python level on NumPy scalars
+(:func:`~fahvctl.model.physics.symbolic` with NumPy's ``sin``, ``cos`` and ``exp``), whose
+overflow gives ``inf`` exactly as the compiled code's ``error_model="numpy"`` does. Compiling
+``outputs`` only for this check cost about 0.6 s of a cold start (docs/guide/performance.md).
 """
 
 from __future__ import annotations
 
+import functools
 import itertools
+import types
 
 import numpy as np
 
 from fahvctl.model import layout
 
-__all__ = ["BOUND", "physics_problem"]
+__all__ = ["BOUND", "physics_problem", "python_outputs"]
 
 BOUND = 1e100
 """Largest magnitude accepted in a derivative or output at the check points (the solvers
@@ -38,14 +47,44 @@ def _grid(vector: np.ndarray):
         yield x, np.array([phi, de])
 
 
+@functools.cache
+def python_outputs():
+    """:func:`fahvctl.model.physics.outputs` at Python level, built once.
+
+    The same code objects as the compiled function (``outputs``, ``forces``,
+    ``_modal_force``, ``output_vector``), with ``sin``, ``cos`` and ``exp`` taken from NumPy:
+    on ``float64`` arrays every operation is a NumPy scalar operation, so an overflow gives
+    ``inf`` (under ``np.errstate``) instead of raising, as in the compiled code.
+
+    Returns
+    -------
+    callable
+        ``outputs(x, u, p) -> ndarray, shape (16,)``.
+    """
+    from fahvctl.model import physics
+
+    forces, _ = physics.symbolic({"sin": np.sin, "cos": np.cos, "exp": np.exp})
+    env = dict(physics.outputs.py_func.__globals__)
+    env["forces"] = forces
+    env["output_vector"] = physics.output_vector.py_func
+    return types.FunctionType(physics.outputs.py_func.__code__, env, "outputs")
+
+
 def _worst(vector: np.ndarray) -> float:
     """Largest magnitude over the grid (inf when anything is not finite)."""
     from fahvctl.model import physics
 
+    outputs = python_outputs()
     worst = 0.0
+    d = np.empty(physics.N_STATES)
     with np.errstate(all="ignore"):
         for x, u in _grid(vector):
-            values = np.concatenate([physics.rhs(x, u, vector), physics.outputs(x, u, vector)])
+            physics.rhs_into(x, u, vector, d)
+            try:
+                y = outputs(x, u, vector)
+            except (OverflowError, ZeroDivisionError):  # pragma: no cover - NumPy scalars
+                return np.inf
+            values = np.concatenate([d, y])
             if not np.all(np.isfinite(values)):
                 return np.inf
             worst = max(worst, float(np.max(np.abs(values))))

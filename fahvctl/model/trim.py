@@ -227,12 +227,15 @@ def trim(
     vec = np.array(p.vector)
     scale = _scales(p, velocity, altitude)
     u = np.empty(2)
+    d = np.empty(physics.N_STATES)
 
     def residual(z):
         x = _state(z, velocity, altitude, gamma)
         u[0] = z[2]
         u[1] = z[1]
-        d = physics.rhs(x, u, vec)
+        # rhs_into, not rhs: the engine compiles rhs_into anyway, and the allocating wrapper
+        # would be one more compile (about 0.3 s) on a cold start for the same values
+        physics.rhs_into(x, u, vec, d)
         return np.array([d[0], d[1], d[4], d[6], d[8], d[10]]) * scale
 
     guess = _DEFAULT_GUESS if initial_guess is None else initial_guess

@@ -28,6 +28,7 @@ Regenerate with::
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 from pathlib import Path
 
@@ -190,12 +191,27 @@ def generate_source() -> str:
         "def io_chain_into(x, p, out):",
         '    """Write ``OUTPUT_NAMES`` (11 values) at plant state ``x`` into ``out``."""',
     ]
-    for sym, expr in subs:
-        lines.append(f"    {sym} = {printer.doprint(expr)}")
-    for i, expr in enumerate(reduced):
-        lines.append(f"    out[{i}] = {printer.doprint(expr)}")
+    body = [f"    {sym} = {printer.doprint(expr)}" for sym, expr in subs]
+    body += [f"    out[{i}] = {printer.doprint(expr)}" for i, expr in enumerate(reduced)]
+    lines += _hoist_loads(body)
     lines.append("")
     return "\n".join(lines)
+
+
+_ELEMENT = re.compile(r"\b([xp])\[(\d+)\]")
+
+
+def _hoist_loads(body: list[str]) -> list[str]:
+    """Read each element ``x[i]``, ``p[i]`` once into a local ``x_i``, ``p_i`` at the top.
+
+    The printed expressions index ``x`` and ``p`` about 750 times; numba types and lowers every
+    index separately, and the loads are a sixth of the function's first compile (measured:
+    ~0.2 s of ~1.1 s, benchmarks/bench_startup.py). Only loads move: every arithmetic
+    operation keeps its operands and its order, so the results are bit for bit the same.
+    """
+    used = sorted({(m[1], int(m[2])) for line in body for m in _ELEMENT.finditer(line)})
+    loads = [f"    {name}_{i} = {name}[{i}]" for name, i in used]
+    return loads + [_ELEMENT.sub(r"\1_\2", line) for line in body]
 
 
 def main(argv: list[str] | None = None) -> int:

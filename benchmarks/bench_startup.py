@@ -12,16 +12,23 @@ Cases:
   200-s seed scenario and summarizes it (median of ``--repeats`` processes after a warm-up
   process that fills the cache); it also lists which heavy modules that path imported;
 - **cold compile**: the same process with ``NUMBA_CACHE_DIR`` pointed at a new empty folder
-  (``--cold-repeats`` processes, each with its own empty folder), split by stage; with
-  ``--compile-profile`` it also lists the functions whose compilation took longest (CPU time
-  of each ``Dispatcher.compile``, exclusive of the compiles it triggered);
+  (``--cold-repeats`` processes, each with its own empty folder), split by stage, with the
+  compile CPU time of each stage and the functions whose compilation took longest (CPU time of
+  each ``Dispatcher.compile``, exclusive and inclusive of the compiles it triggered), and any
+  function compiled for more than one signature (each a whole second compile);
+  ``--no-compile-profile`` leaves the per-function timing out;
+- **cache loads**: how many compiled functions a warm process loads from the cache on the way
+  to its first result (``NUMBA_DEBUG_CACHE``; each is an index read, an unpickle and a link);
 - **command line**: ``fahvctl --help``, ``fahvctl designs`` and ``fahvctl study seed --help``
   from a fresh interpreter;
 - **imports**: each heavy module imported alone in a fresh interpreter.
 
 Run::
 
-    python benchmarks/bench_startup.py [--repeats 5] [--cold-repeats 1] [--compile-profile]
+    python benchmarks/bench_startup.py [--repeats 5] [--cold-repeats 1] [--no-compile-profile]
+
+The machine these figures come from may be shared with other work: compare the CPU times, and
+two versions only when measured one after the other in the same conditions.
 """
 
 from __future__ import annotations
@@ -55,9 +62,12 @@ import json, os, sys, time
 HEAVY = sys.argv[1].split(",")
 clock = time.perf_counter
 marks = [("start", clock(), time.process_time())]
+NEXT = {"import": "trim", "trim": "design", "design": "engine", "engine": "run"}
 def mark(name):
     marks.append((name, clock(), time.process_time()))
+    stage[0] = NEXT.get(name, name)
 rows = []
+stage = ["import"]
 if os.environ.get("BENCH_COMPILE_PROFILE"):
     import numba.core.dispatcher as _d
     _compile, _stack = _d.Dispatcher.compile, []
@@ -72,7 +82,9 @@ if os.environ.get("BENCH_COMPILE_PROFILE"):
             if _stack:
                 _stack[-1] += dt
             f = self.py_func
-            rows.append((f"{f.__module__}.{f.__qualname__}", dt - child, str(sig)[:70]))
+            rows.append(
+                (f"{f.__module__}.{f.__qualname__}", dt - child, dt, str(sig)[:70], stage[0])
+            )
     _d.Dispatcher.compile = _timed
 import fahvctl as fc
 from fahvctl.sim.actuators import loss_of_effectiveness
@@ -99,6 +111,9 @@ print(json.dumps({
     "heavy": [m for m in HEAVY if m in sys.modules],
     "compiles": len(rows),
     "profile": sorted(rows, key=lambda r: -r[1])[:12],
+    "by_stage": {s: sum(r[1] for r in rows if r[4] == s) for s in stages},
+    "twice": sorted({r[0] for r in rows if r[2] > 0.005 and
+                     sum(1 for q in rows if q[0] == r[0] and q[2] > 0.005) > 1}),
 }))
 """
 
@@ -143,7 +158,13 @@ def main(argv=None) -> int:
     parser.add_argument("--repeats", type=int, default=5, help="warm processes (median)")
     parser.add_argument("--cold-repeats", type=int, default=1, help="cold-compile processes")
     parser.add_argument(
-        "--compile-profile", action="store_true", help="list the slowest compiles (cold)"
+        "--no-compile-profile",
+        dest="compile_profile",
+        action="store_false",
+        help="leave out the per-function compile timing (cold)",
+    )
+    parser.add_argument(
+        "--compile-profile", action="store_true", help="(the default) list the slowest compiles"
     )
     args = parser.parse_args(argv)
     from fahvctl import __version__
@@ -170,6 +191,15 @@ def main(argv=None) -> int:
     print(f"    stages (wall/CPU s): {_stages(doc)}")
     heavy = ", ".join(doc["heavy"]) or "none"
     print(f"    heavy modules imported: {heavy} (of {', '.join(HEAVY)})")
+    with tempfile.TemporaryDirectory() as cache:
+        _first(cache)
+        _, _, out = _run(
+            _FIRST, {"NUMBA_CACHE_DIR": cache, "NUMBA_DEBUG_CACHE": "1"}, [",".join(HEAVY)]
+        )
+    loaded = sorted(
+        line.rsplit("/", 1)[-1].split("-")[0] for line in out.splitlines() if "data loaded" in line
+    )
+    print(f"    compiled functions loaded from the cache: {len(loaded)} ({', '.join(loaded)})")
 
     # --- cold compile ----------------------------------------------------------------------
     for i in range(args.cold_repeats):
@@ -182,9 +212,16 @@ def main(argv=None) -> int:
         )
         print(f"    stages (wall/CPU s): {_stages(doc)}")
         if args.compile_profile:
-            print(f"    {doc['compiles']} compiles; slowest, CPU s exclusive of nested compiles:")
-            for name, seconds, sig in doc["profile"]:
-                print(f"      {seconds:6.3f}  {name}  {sig}")
+            by_stage = ", ".join(f"{k} {v:.2f}" for k, v in doc["by_stage"].items())
+            print(f"    compile CPU s by stage: {by_stage}")
+            print(
+                f"    {doc['compiles']} compile calls; slowest, CPU s exclusive / inclusive of "
+                "the compiles they triggered:"
+            )
+            for name, seconds, inclusive, sig, _ in doc["profile"]:
+                print(f"      {seconds:6.3f} {inclusive:6.3f}  {name}  {sig}")
+            twice = ", ".join(doc["twice"]) or "none"
+            print(f"    compiled for more than one signature (> 5 ms each): {twice}")
 
     # --- command line ----------------------------------------------------------------------
     print(f"\n  command line start-up, fresh interpreter (median of {args.repeats}):")

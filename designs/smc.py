@@ -250,7 +250,11 @@ def create(
     Controller
     """
     if derivatives not in ("paper", "calibrated"):
-        from fahvctl.designs.smc_measured import measured_controller
+        from fahvctl.designs.smc_measured import SOURCES, measured_controller
+
+        if derivatives not in SOURCES:
+            choices = ", ".join(("paper", "calibrated", *SOURCES))
+            raise ValueError(f"derivatives must be one of {choices}, not {derivatives!r}")
 
         if chain_offset != "none":
             raise ValueError("chain_offset applies to the model chain, not to an estimator")

@@ -391,3 +391,22 @@ def test_cli_simulate(capsys):
     assert main(["simulate", "--t-final", "2", "--json"]) == 0
     assert '"success": true' in capsys.readouterr().out
     assert main(["simulate", "--t-final", "1", "--sample-time", "0"]) == 2
+
+
+def test_cli_simulate_option_reaches_the_factory_and_is_recorded(tmp_path, capsys):
+    from fahvctl.cli import main
+    from fahvctl.sim.results import SimulationResult
+
+    out = tmp_path / "run.npz"
+    argv = ["simulate", "--controller", "afts-smc", "--t-final", "1", "--save", str(out)]
+    assert main([*argv, "--option", "theta_projection=true"]) == 0
+    res = SimulationResult.load(out)
+    assert res.provenance["controller"]["registry"]["options"]["theta_projection"] is True
+    capsys.readouterr()
+    # a value the factory refuses, an unknown option and a malformed one: exit 2, one message
+    assert main([*argv, "--option", "derivatives=telepathy"]) == 2
+    assert "derivatives" in capsys.readouterr().err
+    assert main([*argv, "--option", "no_such_option=1"]) == 2
+    assert "no_such_option" in capsys.readouterr().err
+    assert main([*argv, "--option", "theta_projection"]) == 2
+    assert "KEY=VALUE" in capsys.readouterr().err

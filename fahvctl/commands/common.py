@@ -21,6 +21,7 @@ __all__ = [
     "finite_float",
     "positive_int",
     "cli_options",
+    "controller_option",
 ]
 
 
@@ -148,3 +149,19 @@ def cli_options(args) -> dict:
             continue
         out[key] = value if value is None or isinstance(value, bool | int | float) else str(value)
     return out
+
+
+def controller_option(text: str) -> tuple[str, object]:
+    """``KEY=VALUE`` of ``--option``: VALUE as a TOML value (``true``, ``3``, ``0.5``,
+    ``"text"``), else as the plain string (``derivatives=eso``)."""
+    import tomllib
+
+    key, sep, value = text.partition("=")
+    key = key.strip()
+    if not sep or not key.isidentifier():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE with KEY a name, got {text!r}")
+    try:
+        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value.strip()
+    return key, parsed

@@ -9,6 +9,7 @@ from fahvctl.commands.common import (
     add_controller_argument,
     add_model_argument,
     add_truth_argument,
+    controller_option,
     finite_float,
     model_from_args,
     positive_int,
@@ -99,6 +100,16 @@ def register(sub) -> None:
         "table (docs/sensors.md s1) (default: ideal, every state exactly)",
     )
     add_controller_argument(p)
+    p.add_argument(
+        "--option",
+        action="append",
+        default=[],
+        type=controller_option,
+        metavar="KEY=VALUE",
+        help="an option of the controller's factory, repeatable (the options: fahvctl "
+        "designs), e.g. --option theta_projection=true; VALUE is read as TOML (true, 3, "
+        "0.5), else as text (default: none)",
+    )
     add_model_argument(p)
     add_truth_argument(p)
     p.add_argument(
@@ -178,7 +189,17 @@ def run(args) -> int:
     options = {"schedule_dynamic_pressure": True} if args.schedule_qbar else {}
     if _takes_sample_time(args.controller):  # discrete estimators are built for one T
         options["sample_time"] = args.sample_time
-    ctrl = create(args.controller, tp, design=args.design, **options)
+    for key, value in args.option:
+        if key in options:
+            raise InputError(f"--option {key}: given twice, or also set by another argument")
+        options[key] = value
+    try:
+        ctrl = create(args.controller, tp, design=args.design, **options)
+    except InputError:
+        raise
+    except (TypeError, ValueError) as exc:  # a built-in factory refusing an option's value
+        text = " ".join(str(exc).split())
+        raise InputError(f"controller {args.controller!r}: {text}") from None
     ref = prefilter_reference(
         tp.velocity, tp.altitude, delta_velocity=args.dv, delta_altitude=args.dh
     )

@@ -280,7 +280,7 @@ def breakdown(args, reps, tp, smc, lqr, zero, ref, act, t_floor, t_zero, t_seed,
         print(f"  {name:44s} {value:7.0f}")
     common = (
         plant
-        + pieces["reference (output + 4 derivs + RK4)"]
+        + pieces["reference (output + RK4 step)"]
         + pieces["checks (finite, envelope, extremes)"]
         + pieces["recording (1 in 10, average)"]
     )

@@ -3,9 +3,8 @@
 Each loop calls one piece ``n`` times on borrowed buffers (:mod:`fahvctl.sim.borrow`), as the
 engine's sample function does, and varies one input slightly per call so the work is not
 hoisted out of the loop. The pieces are the engine's own functions (the controller's update
-through a function pointer, the reference pair through function pointers, ``actuate`` and
-``apply_virtual_fault``, ``_check_sample``, ``_update_extremes``, ``_record_sample``); only
-the reference's RK4 arithmetic is restated here (the engine's is fused with the plant's).
+through a function pointer, the reference's output and RK4 step through function pointers, ``actuate`` and
+``apply_virtual_fault``, ``_check_sample``, ``_update_extremes``, ``_record_sample``).
 """
 
 from __future__ import annotations
@@ -19,7 +18,7 @@ from numba import njit, types
 from fahvctl.sim import engine as E
 from fahvctl.sim.borrow import borrow
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE
-from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE
+from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, STEP_FUNCTION_TYPE
 
 _V = types.float64[::1]
 _M = types.float64[:, ::1]
@@ -38,31 +37,18 @@ def _controller_loop(update, z0, y0, r, cp, n_out, n):
     return acc
 
 
-@njit(types.float64(REFERENCE_FUNCTION_TYPE, REFERENCE_FUNCTION_TYPE, _V, _V, types.int64))
-def _reference_loop(deriv, output, w0, rp, n):
+@njit(types.float64(STEP_FUNCTION_TYPE, REFERENCE_FUNCTION_TYPE, _V, _V, types.int64))
+def _reference_loop(step, output, w0, rp, n):
     w = borrow(w0.copy())
     brp = borrow(rp)
-    nw = w.size
-    q = borrow(np.empty((5, nw)))
+    q = borrow(np.empty((5, w.size)))
     r = borrow(np.empty(9))
     h = 1e-3
     acc = 0.0
     for k in range(n):
         t = k * h
         output(t, w, brp, r)
-        q1, q2, q3, q4, ws = q[0], q[1], q[2], q[3], q[4]
-        deriv(t, w, brp, q1)
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q1[i]
-        deriv(t + 0.5 * h, ws, brp, q2)
-        for i in range(nw):
-            ws[i] = w[i] + 0.5 * h * q2[i]
-        deriv(t + 0.5 * h, ws, brp, q3)
-        for i in range(nw):
-            ws[i] = w[i] + h * q3[i]
-        deriv(t + h, ws, brp, q4)
-        for i in range(nw):
-            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
+        step(t, h, w, brp, q)
         acc += r[0]
     return acc
 
@@ -147,8 +133,8 @@ def piece_times(tp, smc, lqr, zero, ref, seed_actuator, n, repeats) -> dict[str,
             n,
             repeats,
         )
-    out["reference (output + 4 derivs + RK4)"] = _median_ns(
-        lambda: _reference_loop(ref.deriv, ref.output, w0, rp, n), n, repeats
+    out["reference (output + RK4 step)"] = _median_ns(
+        lambda: _reference_loop(ref.step, ref.output, w0, rp, n), n, repeats
     )
     for label, act in (("healthy", healthy_actuator(tp.params)), ("seed fault", seed_actuator)):
         table = act.table()

@@ -52,7 +52,7 @@ from fahvctl.sim.actuators import (
 from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.engine import EXTREME_NAMES, N_EXTREMES
-from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, Reference
+from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, STEP_FUNCTION_TYPE, Reference
 from fahvctl.sim.results import SimulationResult
 from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
@@ -263,7 +263,7 @@ _CHUNK_SIGNATURE = types.void(
     _I8,  # first run of the chunk
     _I8,  # one past its last run
     UPDATE_FUNCTION_TYPE,  # controller update
-    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    STEP_FUNCTION_TYPE,  # reference RK4 step
     REFERENCE_FUNCTION_TYPE,  # reference output
     _MAT,  # plant parameter vectors, one row per run
     _VEC,  # controller parameters (one closed loop)
@@ -295,7 +295,7 @@ def _chunk_py(
     i0,
     i1,
     ctrl_update,
-    ref_deriv,
+    ref_step,
     ref_output,
     pps,
     cp,
@@ -406,7 +406,7 @@ def _chunk_py(
             if stop:
                 break
             _engine._advance_sample(
-                t, T, substeps, bx, bz, bw, bdz, buapp, bwork, bwwork, ref_deriv, bpp, brp
+                t, T, substeps, bx, bz, bw, bdz, buapp, bwork, bwwork, ref_step, bpp, brp
             )
             k += 1
         stats[run, :] = run_stats
@@ -1039,7 +1039,7 @@ def simulate_batch(
 
     def run(bound):
         chunk(
-            bound[0], bound[1], controller.update, reference.deriv, reference.output, pps, cp,
+            bound[0], bound[1], controller.update, reference.step, reference.output, pps, cp,
             rps, tables, x0s, z0, w0s, float(t0), float(sample_time), n_samples,
             int(substeps), int(record_every), nd, slots, hist, settings, accs, finals, stats,
             extremes, counts, sensor_tables, sensor_columns,

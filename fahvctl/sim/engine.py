@@ -69,7 +69,12 @@ from fahvctl.sim.actuators import (
 )
 from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
-from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
+from fahvctl.sim.references import (
+    REFERENCE_FUNCTION_TYPE,
+    STEP_FUNCTION_TYPE,
+    STEP_SIGNATURE,
+    Reference,
+)
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
 from fahvctl.sim.sensors import COL_ALL_EXACT, Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
@@ -218,54 +223,38 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
 
 
 @njit(**_INLINE)
-def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv):
+def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_step):
     """Advance the plant ``x`` and the reference state ``w`` over ``[t, t + T]`` by
-    ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 and ``wwork`` rows
-    0-4 are scratch.
+    ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 are scratch; ``wwork``
+    (5 rows) is the reference step's scratch.
 
-    The four stages are one loop with one call of the plant: LLVM inlines the physics once
-    instead of four times, which cuts the loop's first compile (the arithmetic, and its order,
-    is that of the four stages written out)."""
+    The plant's four stages are one loop with one call of the plant: LLVM inlines the physics
+    once instead of four times, which cuts the loop's first compile (the arithmetic, and its
+    order, is that of the four stages written out). The reference advances by one call of its
+    compiled step per RK4 step (:func:`fahvctl.sim.references.rk4_step`, its ``deriv``
+    inlined; the same stages, times and weights as the plant's)."""
     nx = x.size
-    nw = w.size
     xs = work[5]
-    ws = wwork[4]
     h = T / substeps
     half = 0.5 * h
     for s in range(substeps):
         ts = t + s * h
+        ref_step(ts, h, w, rp, wwork)
         for i in range(nx):
             xs[i] = x[i]
-        for i in range(nw):
-            ws[i] = w[i]
         for stage in range(4):
             k = work[1 + stage]
-            q = wwork[stage]
             physics.rhs_into(xs, uapp, pp, k)
-            if stage == 0:
-                ref_deriv(ts, ws, rp, q)
-            elif stage == 3:
-                ref_deriv(ts + h, ws, rp, q)
-            else:
-                ref_deriv(ts + 0.5 * h, ws, rp, q)
             if stage < 3:
                 c = h if stage == 2 else half
                 for i in range(nx):
                     xs[i] = x[i] + c * k[i]
-                for i in range(nw):
-                    ws[i] = w[i] + c * q[i]
         k1 = work[1]
         k2 = work[2]
         k3 = work[3]
         k4 = work[4]
-        q1 = wwork[0]
-        q2 = wwork[1]
-        q3 = wwork[2]
-        q4 = wwork[3]
         for i in range(nx):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(nw):
-            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
 
 
 _AFTER_UPDATE_SIGNATURE = types.boolean(
@@ -285,7 +274,7 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
     _MAT,  # actuator memory
     _MAT,  # work rows, plant-sized
     _MAT,  # work rows, reference-sized
-    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    STEP_FUNCTION_TYPE,  # reference RK4 step
     _VEC,  # pp
     _VEC,  # rp
     _MAT,  # actuator table
@@ -342,12 +331,12 @@ def _output_sample(
 
 
 @njit(**_INLINE)
-def _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp):
+def _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_step, pp, rp):
     """Steps 4 and 5 of a sample: the controller's forward-Euler step, then the plant and
     reference RK4 substeps with ``uapp`` held."""
     for i in range(z.size):
         z[i] += T * dz[i]
-    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv)
+    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_step)
 
 
 # Inlined into the compiled loop (numba IR inlining, so the per-sample code is one function);
@@ -371,7 +360,7 @@ def _after_update(
     memory,
     work,
     wwork,
-    ref_deriv,
+    ref_step,
     pp,
     rp,
     act_table,
@@ -393,13 +382,13 @@ def _after_update(
         record, act_stats, extremes, counters,
     ):  # fmt: skip
         return True
-    _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp)
+    _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_step, pp, rp)
     return False
 
 
 _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     UPDATE_FUNCTION_TYPE,  # controller update
-    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    STEP_FUNCTION_TYPE,  # reference RK4 step
     REFERENCE_FUNCTION_TYPE,  # reference output
     _VEC,  # plant parameter vector
     _VEC,  # controller parameters
@@ -431,7 +420,7 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
 
 def _loop_py(
     ctrl_update,
-    ref_deriv,
+    ref_step,
     ref_output,
     pp,
     cp,
@@ -497,7 +486,7 @@ def _loop_py(
         ctrl_update(t, bz, by, br, bcp, bdz, bout)
         stop = _after_update(
             k, n_samples, t, T, substeps, record_every, bx, bz, bw, br, bdz, bout, buapp, bmem,
-            bwork, bwwork, ref_deriv, bpp, brp, btab, record, bstats, bext, bcount,
+            bwork, bwwork, ref_step, bpp, brp, btab, record, bstats, bext, bcount,
         )  # fmt: skip
         if stop:
             break
@@ -763,16 +752,16 @@ def simulate(
     # a compiled update runs in the compiled loop; a plain-Python one in the same loop body
     # at Python level (its per-sample work after the update is the same compiled function)
     if controller.compiled:
-        loop, ref_deriv = _loop, reference.deriv
+        loop, ref_step = _loop, reference.step
     else:
-        loop, ref_deriv = _python_loop_once(), _resolved(reference.deriv, REFERENCE_SIGNATURE)
+        loop, ref_step = _python_loop_once(), _resolved(reference.step, STEP_SIGNATURE)
     pp = np.array(p.vector)
     if plant is not None:  # the same loop code with another plant (fahvctl.sim.truth)
         loop, pp = plant.loop(controller.compiled), np.concatenate([pp, plant.vector])
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,
-        ref_deriv,
+        ref_step,
         reference.output,
         pp,
         np.array(controller.params),

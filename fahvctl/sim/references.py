@@ -7,13 +7,21 @@ sample::
     ref_deriv(t, w, p, dw)  -> None   writes dw/dt into dw (len(w) entries)
     ref_output(t, w, p, r)  -> None   writes r into r (9 entries, REFERENCE_NAMES order)
 
-Both are compiled with :data:`REFERENCE_SIGNATURE` and numba's on-disk cache. The engine
-allocates ``dw`` (one buffer per RK4 stage) and ``r`` once per run, integrates ``w`` by the
-same fixed-step RK4 as the plant and samples ``r`` at each control instant;
-:meth:`Reference.evaluate` and :func:`reference_system` (python-control) call the same
-functions with fresh arrays. New generators
-(a higher-order prefilter, a trajectory table) are a new pair of functions and a factory that
-returns a :class:`Reference`; nothing else changes.
+Both are compiled with :data:`REFERENCE_SIGNATURE` and numba's on-disk cache. From
+``ref_deriv`` this module generates a third function, the reference's RK4 *step*
+(:func:`reference_step`, :attr:`Reference.step`)::
+
+    ref_step(t, h, w, p, work) -> None   one RK4 step of length h from t, w advanced in place
+
+with ``work`` a ``(5, len(w))`` scratch array (the four stage derivatives and the stage
+state). The step is :func:`rk4_step`, the one RK4 formula for ``w``, compiled with
+``ref_deriv`` inlined, so the engine makes one call per RK4 step instead of four calls of
+``ref_deriv``, and the arithmetic is the same operations in the same order. The engine
+allocates ``work`` and ``r`` once per run, advances ``w`` with the step alongside the plant's
+RK4 step and samples ``r`` at each control instant; :meth:`Reference.evaluate` and
+:func:`reference_system` (python-control) call ``ref_deriv`` and ``ref_output`` with fresh
+arrays. New generators (a higher-order prefilter, a trajectory table) are a new pair of
+functions and a factory that returns a :class:`Reference`; the step comes with them.
 
 Shipped here: :func:`prefilter_reference`, the seed paper's second-order command prefilter on
 V and h, and :func:`constant_reference` (hold trim).
@@ -23,13 +31,18 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import threading
+import types as pytypes
 from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numba import njit, types
+from numba.core.registry import CPUDispatcher
 
+from fahvctl.jitcache import compile_fresh
+from fahvctl.sim.borrow import borrow
 from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
 from fahvctl.sim.signals import (
     N_REFERENCES,
@@ -51,8 +64,12 @@ if TYPE_CHECKING:  # python-control is imported lazily: it costs ~1 s at import
 __all__ = [
     "REFERENCE_SIGNATURE",
     "REFERENCE_FUNCTION_TYPE",
+    "STEP_SIGNATURE",
+    "STEP_FUNCTION_TYPE",
     "Reference",
     "reference_function",
+    "reference_step",
+    "rk4_step",
     "reference_system",
     "prefilter_reference",
     "constant_reference",
@@ -60,6 +77,7 @@ __all__ = [
 ]
 
 _VEC = types.float64[::1]
+_MAT = types.float64[:, ::1]
 
 REFERENCE_SIGNATURE = types.void(types.float64, _VEC, _VEC, _VEC)
 """numba signature of ``ref_deriv`` and ``ref_output``: ``void(t, w, p, out)``, writing into
@@ -67,6 +85,13 @@ REFERENCE_SIGNATURE = types.void(types.float64, _VEC, _VEC, _VEC)
 
 REFERENCE_FUNCTION_TYPE = types.FunctionType(REFERENCE_SIGNATURE)
 """First-class numba function type the engine loop declares for reference functions."""
+
+STEP_SIGNATURE = types.void(types.float64, types.float64, _VEC, _VEC, _MAT)
+"""numba signature of a reference's RK4 step: ``void(t, h, w, p, work)``, ``w`` advanced in
+place, ``work`` of shape ``(5, len(w))`` scratch."""
+
+STEP_FUNCTION_TYPE = types.FunctionType(STEP_SIGNATURE)
+"""First-class numba function type the engine declares for a reference's step."""
 
 
 def reference_function(pyfunc: Callable) -> Callable:
@@ -84,6 +109,141 @@ def reference_function(pyfunc: Callable) -> Callable:
         Compiled eagerly for :data:`REFERENCE_SIGNATURE` with ``cache=True``.
     """
     return njit(REFERENCE_SIGNATURE, cache=True, error_model="numpy")(pyfunc)
+
+
+@njit(inline="always")
+def rk4_step(deriv, nw, t, h, w, p, work):
+    """One classical RK4 step of the reference state: ``w`` advanced from ``t`` to ``t + h``.
+
+    The one RK4 formula for ``w`` (the engine's plant RK4 uses the same stages, times and
+    weights on ``x``)::
+
+        q1 = f(t, w)                    q2 = f(t + h/2, w + (h/2) q1)
+        q3 = f(t + h/2, w + (h/2) q2)   q4 = f(t + h, w + h q3)
+        w += h / 6 (q1 + 2 q2 + 2 q3 + q4)
+
+    Parameters
+    ----------
+    deriv : numba dispatcher
+        ``deriv(t, w, p, dw)`` (:data:`REFERENCE_SIGNATURE`); inlined into the caller.
+    nw : int
+        ``len(w)``; a compile-time constant in :func:`reference_step`'s steps, so LLVM
+        unrolls the loops over the state (the same operations, in the same order).
+    t, h : float
+        Start time and step [s].
+    w : ndarray
+        Reference state, advanced in place.
+    p : ndarray
+        Reference parameters.
+    work : ndarray, shape (5, len(w))
+        Scratch: rows 0-3 the stage derivatives, row 4 the stage state.
+    """
+    ws = work[4]
+    half = 0.5 * h
+    for i in range(nw):
+        ws[i] = w[i]
+    for stage in range(4):
+        q = work[stage]
+        if stage == 0:
+            deriv(t, ws, p, q)
+        elif stage == 3:
+            deriv(t + h, ws, p, q)
+        else:
+            deriv(t + 0.5 * h, ws, p, q)
+        if stage < 3:
+            c = h if stage == 2 else half
+            for i in range(nw):
+                ws[i] = w[i] + c * q[i]
+    q1 = work[0]
+    q2 = work[1]
+    q3 = work[2]
+    q4 = work[3]
+    for i in range(nw):
+        w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
+
+
+# the template's deriv and state size; reference_step rebinds them per generator
+_DERIV = None
+_NW = 0
+
+
+def _step_py(t, h, w, p, work):
+    # borrowed views (fahvctl.sim.borrow): no reference counting on the stage-row views
+    if w.size == _NW:  # the size known when compiling: loops unrolled
+        rk4_step(_DERIV, _NW, t, h, borrow(w), borrow(p), borrow(work))
+    else:
+        rk4_step(_DERIV, w.size, t, h, borrow(w), borrow(p), borrow(work))
+
+
+_STEPS: dict = {}
+_STEPS_LOCK = threading.Lock()
+
+
+def reference_step(deriv: Callable, n_states: int) -> Callable:
+    """The compiled RK4 step of a reference generator (:data:`STEP_SIGNATURE`).
+
+    :func:`rk4_step` with ``deriv`` inlined and specialized for ``n_states`` states
+    (another size takes a generic path), generated once per ``(deriv, n_states)`` and
+    process (on
+    numba's on-disk cache, recompiled when the sources of ``deriv`` change:
+    :func:`fahvctl.jitcache.compile_fresh`). A generator written as a ``deriv`` and an
+    ``output`` gets its step from here; :attr:`Reference.step` calls it.
+
+    Parameters
+    ----------
+    deriv : numba dispatcher
+        Compiled for :data:`REFERENCE_SIGNATURE` (:func:`reference_function`).
+    n_states : int
+        The generator's number of states, ``len(w0)``.
+
+    Returns
+    -------
+    numba dispatcher
+        ``step(t, h, w, p, work)``, compiled for :data:`STEP_SIGNATURE`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> ref = prefilter_reference(7846.4, 85000.0, delta_velocity=100.0)
+    >>> w = np.array(ref.w0)
+    >>> step = reference_step(ref.deriv, w.size)
+    >>> step(0.0, 1e-3, w, np.array(ref.params), np.empty((5, w.size)))
+    >>> bool(w[1] > 0.0)  # V_f' starts to rise
+    True
+    """
+    key = (deriv, int(n_states))
+    with _STEPS_LOCK:
+        step = _STEPS.get(key)
+        if step is None:
+            step = _compile_step(*key)
+            _STEPS[key] = step
+    return step
+
+
+def _compile_step(deriv, n_states):
+    if not isinstance(deriv, CPUDispatcher) or not any(
+        tuple(s) == tuple(REFERENCE_SIGNATURE.args) for s in deriv.signatures
+    ):
+        raise TypeError(
+            "a reference's deriv must be compiled with reference_function() "
+            "(signature void(t, w, p, dw))"
+        )
+    from fahvctl.sim.controllers import _dependency_files, _source_file
+
+    py = deriv.py_func
+    tag = f"{py.__module__}.{py.__qualname__}".replace(".", "_").replace("<", "").replace(">", "")
+    name = f"_step_py__{tag}__{n_states}"
+    namespace = {**_step_py.__globals__, "_DERIV": deriv, "_NW": n_states}
+    template = pytypes.FunctionType(_step_py.__code__, namespace, name)
+    template.__qualname__ = name
+    if _source_file(py) is None:  # a notebook or doctest generator: compiled in memory
+        return njit(STEP_SIGNATURE, cache=False, error_model="numpy")(template)
+    files = [__file__, *_dependency_files(py)]
+    return compile_fresh(
+        lambda: njit(STEP_SIGNATURE, cache=True, error_model="numpy")(template),
+        f"references.step.{py.__module__}.{py.__qualname__}.{n_states}",
+        files,
+    )
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
@@ -106,6 +266,8 @@ class Reference:
         Names of the generator states.
     provenance : Mapping
         JSON-ready description (commands, filter constants).
+
+    The RK4 step the engine calls, :attr:`step`, is generated from :attr:`deriv`.
     """
 
     name: str
@@ -132,6 +294,12 @@ class Reference:
 
     def __reduce__(self):
         return _reduce_frozen(self)
+
+    @property
+    def step(self) -> Callable:
+        """``step(t, h, w, p, work)``: one RK4 step of ``w`` (:func:`reference_step` of
+        :attr:`deriv`, compiled on first use)."""
+        return reference_step(self.deriv, self.w0.size)
 
     def evaluate(self, t: float, w) -> tuple[np.ndarray, np.ndarray]:
         """``(dw/dt, r)`` at one point, from python (new arrays)."""

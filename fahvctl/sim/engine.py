@@ -55,6 +55,7 @@ from fahvctl.jitcache import compile_fresh
 from fahvctl.model import _iolin_generated, layout, physics
 from fahvctl.model import signals as model_signals
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model.physics import N_STATES as _N_STATES
 from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
 from fahvctl.sim import sensors as _sensors_module
@@ -141,16 +142,21 @@ def _check_sample(x, z, out, r, pp):
     # Fast path: v - v is exactly 0 for every finite v and NaN for inf or NaN, so one sum
     # (branch-free, no overflow) says whether everything is finite; only when it is not do
     # the ordered checks below run, so the status is the same as checking one by one.
-    acc = 0.0
-    for i in range(x.size):
-        acc += x[i] - x[i]
+    # The state and the reference have sizes known when compiling (unrolled); each sum has
+    # its own accumulator (all terms are 0 or NaN, so the order of the sums cannot change
+    # the outcome).
+    acc_x = 0.0
+    for i in range(_N_STATES):
+        acc_x += x[i] - x[i]
+    acc_z = 0.0
     for i in range(z.size):
-        acc += z[i] - z[i]
+        acc_z += z[i] - z[i]
     for i in range(out.size):
-        acc += out[i] - out[i]
-    for i in range(r.size):
-        acc += r[i] - r[i]
-    if acc == 0.0:
+        acc_z += out[i] - out[i]
+    acc_r = 0.0
+    for i in range(N_REFERENCES):
+        acc_r += r[i] - r[i]
+    if acc_x + acc_z + acc_r == 0.0:
         if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
             return STATUS_ALPHA_RANGE
         if x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
@@ -207,13 +213,13 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
     """Write one sample into row ``n_rec`` of the record tuple."""
     t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec, uapp_rec, diag_rec = record
     t_rec[n_rec] = t
-    for i in range(x.size):
+    for i in range(_N_STATES):
         x_rec[n_rec, i] = x[i]
     for i in range(z.size):
         z_rec[n_rec, i] = z[i]
     for i in range(w.size):
         w_rec[n_rec, i] = w[i]
-    for i in range(r.size):
+    for i in range(N_REFERENCES):
         r_rec[n_rec, i] = r[i]
     for i in range(N_COMMANDS):
         ucmd_rec[n_rec, i] = ucmd[i]
@@ -233,7 +239,7 @@ def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, re
     order, is that of the four stages written out). The reference advances by one call of its
     compiled step per RK4 step (:func:`fahvctl.sim.references.rk4_step`, its ``deriv``
     inlined; the same stages, times and weights as the plant's)."""
-    nx = x.size
+    nx = _N_STATES  # x.size, known when compiling: the loops over the state are unrolled
     xs = work[5]
     h = T / substeps
     half = 0.5 * h
@@ -313,17 +319,16 @@ def _output_sample(
     the run stops at this sample. The batch path (:mod:`fahvctl.sim.batch`) folds its
     per-run metrics between this and :func:`_advance_sample`.
     """
-    ucmd = work[0]
-    ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
-    ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
-    actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+    # the commands are out[:2] (OUT_PHI_C_CMD, OUT_DELTA_E_CMD): actuate and the record
+    # read them there, without a copy
+    actuate(act_table, memory, out, t, T, uapp, act_stats)
     apply_virtual_fault(act_table, t, x, pp, uapp)
     status = _check_sample(x, z, out, r, pp)
     _update_extremes(k, x, r, out, extremes)
     stop = status != STATUS_OK or k == n_samples
     n_rec = int(counters[1])
     if k % record_every == 0 or stop:
-        _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record)
+        _record_sample(n_rec, t, x, z, w, r, out, uapp, out, record)
         n_rec += 1
     counters[0] = status
     counters[1] = n_rec
@@ -469,6 +474,7 @@ def _loop_py(
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
     bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
     ideal = sensor_table[0, COL_ALL_EXACT] != 0.0
+    bmeas = bx if ideal else by  # what the controller reads as y
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -476,14 +482,12 @@ def _loop_py(
     k = 0
     while True:
         t = t0 + k * T
-        # the controller sees only the sensors' y (ideal sensors: an exact copy of x)
-        if ideal:
-            for i in range(bx.size):
-                by[i] = bx[i]
-        else:
+        # the controller sees only the sensors' y; ideal sensors measure x exactly, so it
+        # reads x itself (the same values as a copy, without the 13 stores per sample)
+        if not ideal:
             sense(k, bx, bstab, bsmem, by)
         ref_output(t, bw, brp, br)
-        ctrl_update(t, bz, by, br, bcp, bdz, bout)
+        ctrl_update(t, bz, bmeas, br, bcp, bdz, bout)
         stop = _after_update(
             k, n_samples, t, T, substeps, record_every, bx, bz, bw, br, bdz, bout, buapp, bmem,
             bwork, bwwork, ref_step, bpp, brp, btab, record, bstats, bext, bcount,

@@ -322,7 +322,9 @@ def loss_of_effectiveness(
     )
 
 
-@njit(cache=True, error_model="numpy")
+# Inlined into the engine's sample (numba IR inlining): called, it passes two 2-D and three
+# 1-D arrays field by field, which cost more than its arithmetic.
+@njit(cache=True, error_model="numpy", inline="always")
 def actuate(table, memory, u_cmd, t, sample_time, out, stats):
     """Apply saturation, rate limit and fault to the commands held over one sample.
 
@@ -414,7 +416,9 @@ def virtual_effectiveness(table, t, out):
     return any_virtual
 
 
-@njit(cache=True, error_model="numpy")
+# The common case (no virtual-input fault) is two table reads, inlined into the engine's
+# sample; the rest is a call.
+@njit(cache=True, error_model="numpy", inline="always")
 def apply_virtual_fault(table, t, x, p, u):
     """Replace ``u`` by ``B^-1 E B u`` for faults on the virtual input (in place).
 
@@ -433,6 +437,12 @@ def apply_virtual_fault(table, t, x, p, u):
     """
     if table[0, COL_VIRTUAL] == 0.0 and table[1, COL_VIRTUAL] == 0.0:
         return  # the common case: nothing to do, and nothing allocated per sample
+    _apply_virtual_fault_b(table, t, x, p, u)
+
+
+@njit(cache=True, error_model="numpy")
+def _apply_virtual_fault_b(table, t, x, p, u):
+    """:func:`apply_virtual_fault` for a table with a virtual-input fault: ``B^-1 E B u``."""
     e = np.empty(2)
     if not virtual_effectiveness(table, t, e):
         return

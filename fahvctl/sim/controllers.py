@@ -26,7 +26,8 @@ implementation), and holds the commands over the sample.
 state to a controller: ``y`` is the sensor block's output (delayed, sampled and held, biased,
 noisy, quantized per signal), and an unmeasured state is NaN, so using it makes the command
 non-finite and stops the run. With the default :func:`fahvctl.sim.sensors.ideal_sensors`,
-``y`` is an exact copy of the state. A controller that needs a derivative or an unmeasured
+``y`` holds the state's values exactly (the compiled loop then passes the state's own buffer:
+``y`` is read only). A controller that needs a derivative or an unmeasured
 state must estimate it inside its own state (:mod:`fahvctl.sim.estimators`).
 
 The names follow python-control where the concepts match: :func:`controller_system` gives the

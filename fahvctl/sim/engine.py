@@ -4,7 +4,9 @@ At each sample instant ``t_k = t0 + k T`` the engine
 
 0. measures the plant through the sensor block, ``sense(k, x_k, table, memory, y_k)``
    (:mod:`fahvctl.sim.sensors`: delay, sample-and-hold, bias, noise, quantization; NaN for
-   an unmeasured state); the controller sees ``y_k``, never ``x_k``;
+   an unmeasured state); the controller sees ``y_k``, never ``x_k`` (with ideal sensors
+   ``y_k`` is ``x_k`` exactly, so the controller is handed the plant state's buffer, read
+   only, instead of a copy);
 1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``, into a buffer the engine owns;
 2. calls the controller once, ``update(t_k, z_k, y_k, r_k, params, dz, out)``, into buffers
    the engine owns; ``u_cmd = out[:2]``;
@@ -15,16 +17,19 @@ At each sample instant ``t_k = t0 + k T`` the engine
    implementation);
 5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
-   ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
+   ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold); the reference
+   advances by one call of its compiled step per RK4 step, ``ref_step(t, h, w, p_r, work)``
+   (:func:`fahvctl.sim.references.reference_step`, generated from its ``deriv``).
 
 Steps 3 to 5 are one compiled function, ``_after_update``: ``_output_sample`` (step 3:
 ``actuate``, ``_check_sample``, ``_update_extremes``, ``_record_sample``) then
 ``_advance_sample`` (steps 4 and 5, ``_rk4_plant_and_reference``); the batch path
 (:mod:`fahvctl.sim.batch`) calls the two halves itself and folds its metrics in between. The
 compiled loop is one numba function compiled with an explicit signature and the on-disk cache, with
-``_after_update`` inlined; the controller and reference functions enter it as first-class
-function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller
-does not recompile the engine. A plain-Python controller runs in the same loop at Python
+``_after_update`` inlined; the controller's update and the reference's output and step enter it
+as first-class function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`,
+:data:`fahvctl.sim.references.STEP_FUNCTION_TYPE`), so a new controller or reference does
+not recompile the engine. A plain-Python controller runs in the same loop at Python
 level, which calls the same ``_after_update`` at each sample, so both give identical results
 for the same law. The loop works on borrowed views of its buffers (:mod:`fahvctl.sim.borrow`:
 no reference counting per sample), allocates nothing per sample and releases the GIL, so

@@ -55,18 +55,18 @@ def test_step_is_the_rk4_formula_bit_for_bit(ref):
     assert np.any(w != np.array(ref.w0))  # it moved
 
 
-def test_generic_path_gives_the_same_bits():
-    # oracle: the step specialized for 4 states against one specialized for another size,
-    # which takes the generic loop for a 4-state w (the same source, rk4_step)
+def test_a_step_of_another_size_is_loud():
+    # a w or work that is not the generator's size must not be read or written past its end:
+    # the step writes NaN, which the engine reports as a non-finite reference
     ref = prefilter_reference(7846.4, 85000.0, delta_velocity=100.0)
-    generic = reference_step(ref.deriv, 7)
+    wrong = reference_step(ref.deriv, 7)
     p = np.array(ref.params)
-    wa, wb = np.array(ref.w0), np.array(ref.w0)
-    work = np.empty((5, 4))
-    for k in range(20):
-        ref.step(k * 1e-3, 1e-3, wa, p, work)
-        generic(k * 1e-3, 1e-3, wb, p, work)
-    np.testing.assert_array_equal(wa, wb)
+    w = np.array(ref.w0)
+    wrong(0.0, 1e-3, w, p, np.empty((5, 7)))
+    assert np.all(np.isnan(w))
+    w = np.array(ref.w0)
+    ref.step(0.0, 1e-3, w, p, np.empty((4, 4)))  # work one row short
+    assert np.all(np.isnan(w))
 
 
 def _decay_deriv_py(t, w, p, dw):

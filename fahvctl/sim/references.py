@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
 import threading
 import types as pytypes
 from collections.abc import Callable, Mapping
@@ -168,11 +169,15 @@ _NW = 0
 
 
 def _step_py(t, h, w, p, work):
-    # borrowed views (fahvctl.sim.borrow): no reference counting on the stage-row views
-    if w.size == _NW:  # the size known when compiling: loops unrolled
-        rk4_step(_DERIV, _NW, t, h, borrow(w), borrow(p), borrow(work))
-    else:
-        rk4_step(_DERIV, w.size, t, h, borrow(w), borrow(p), borrow(work))
+    if w.size != _NW or work.shape[0] < 5 or work.shape[1] < _NW:
+        # not the generator's size: NaN, which stops an engine run loudly ("reference not
+        # finite") instead of reading or writing past the buffers
+        for i in range(w.size):
+            w[i] = math.nan
+        return
+    # the size known when compiling: loops unrolled; borrowed views (fahvctl.sim.borrow): no
+    # reference counting on the stage-row views
+    rk4_step(_DERIV, _NW, t, h, borrow(w), borrow(p), borrow(work))
 
 
 _STEPS: dict = {}
@@ -182,9 +187,9 @@ _STEPS_LOCK = threading.Lock()
 def reference_step(deriv: Callable, n_states: int) -> Callable:
     """The compiled RK4 step of a reference generator (:data:`STEP_SIGNATURE`).
 
-    :func:`rk4_step` with ``deriv`` inlined and specialized for ``n_states`` states
-    (another size takes a generic path), generated once per ``(deriv, n_states)`` and
-    process (on
+    :func:`rk4_step` with ``deriv`` inlined and specialized for ``n_states`` states (a
+    ``w`` of another size, or a ``work`` smaller than ``(5, n_states)``, is set to NaN),
+    generated once per ``(deriv, n_states)`` and process (on
     numba's on-disk cache, recompiled when the sources of ``deriv`` change:
     :func:`fahvctl.jitcache.compile_fresh`). A generator written as a ``deriv`` and an
     ``output`` gets its step from here; :attr:`Reference.step` calls it.

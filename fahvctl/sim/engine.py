@@ -251,11 +251,10 @@ def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, re
     for s in range(substeps):
         ts = t + s * h
         ref_step(ts, h, w, rp, wwork)
-        for i in range(nx):
-            xs[i] = x[i]
         for stage in range(4):
             k = work[1 + stage]
-            physics.rhs_into(xs, uapp, pp, k)
+            # the first stage reads x itself (no copy into xs: the same values)
+            physics.rhs_into(x if stage == 0 else xs, uapp, pp, k)
             if stage < 3:
                 c = h if stage == 2 else half
                 for i in range(nx):

@@ -73,7 +73,7 @@ from fahvctl.sim.actuators import (
     apply_virtual_fault,
     healthy_actuator,
 )
-from fahvctl.sim.borrow import borrow
+from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.references import (
     REFERENCE_FUNCTION_TYPE,
@@ -395,32 +395,6 @@ def _after_update(
     return False
 
 
-_BUFFERS = types.Tuple((*(_VEC,) * 7, _MAT, _MAT, _MAT, _VEC, types.int64[::1]))
-"""The loop's buffers, ``(x, z, w, y, dz, out, uapp, memory, work, wwork, r, counters)``
-(:func:`_loop_buffers`): allocated by the caller, so the compiled loop contains no allocation
-code (a shorter first compile) and allocates nothing."""
-
-
-def _loop_buffers(x0, z0, w0, n_diag):
-    """The buffers of one run (:data:`_BUFFERS`): ``x``, ``z``, ``w`` copies of the initial
-    states, ``dz``, ``out``, the actuator memory and the counters zero, the rest scratch."""
-    nx, nw = x0.size, w0.size
-    return (
-        np.array(x0, dtype=float),
-        np.array(z0, dtype=float),
-        np.array(w0, dtype=float),
-        np.empty(nx),  # y (non-ideal sensors)
-        np.zeros(z0.size),  # dz
-        np.zeros(N_COMMANDS + n_diag),  # out
-        np.empty(N_COMMANDS),  # uapp
-        np.zeros((N_COMMANDS, N_MEMORY)),  # actuator memory
-        np.empty((6, nx)),  # plant RK4 work rows (1-5)
-        np.empty((5, nw)),  # reference step work
-        np.empty(N_REFERENCES),  # r
-        np.zeros(2, dtype=np.int64),  # counters [status, n_recorded]
-    )
-
-
 _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     UPDATE_FUNCTION_TYPE,  # controller update
     STEP_FUNCTION_TYPE,  # reference RK4 step
@@ -429,7 +403,9 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     _VEC,  # controller parameters
     _VEC,  # reference parameters
     _MAT,  # actuator table
-    _BUFFERS,  # the run's buffers, x, z, w holding x0, z0, w0 (_loop_buffers)
+    _VEC,  # x0
+    _VEC,  # z0
+    _VEC,  # w0
     _F8,  # t0
     _F8,  # sample time
     _I8,  # number of samples
@@ -459,7 +435,9 @@ def _loop_py(
     cp,
     rp,
     act_table,
-    buffers,
+    x0,
+    z0,
+    w0,
     t0,
     T,
     n_samples,
@@ -479,11 +457,21 @@ def _loop_py(
     sensor_table,
     sensor_memory,
 ):
-    """Run the closed loop from ``buffers`` (:func:`_loop_buffers`, advanced in place);
-    returns ``(status, n_recorded, k_stop)``."""
-    x, z, w, y, dz, out, uapp, memory, work, wwork, r, counters = buffers
+    """Run the closed loop; returns ``(status, n_recorded, k_stop)``."""
+    x = x0.copy()
+    z = z0.copy()
+    w = w0.copy()
+    y = np.empty(x.size)
+    dz = np.zeros(z.size)
+    out = np.zeros(N_COMMANDS + n_diag)
+    uapp = np.empty(N_COMMANDS)
+    memory = np.zeros((N_COMMANDS, N_MEMORY))
+    work = np.empty((6, x.size))
+    wwork = np.empty((5, w.size))
+    r = np.empty(N_REFERENCES)
+    counters = np.zeros(2, dtype=np.int64)
     # The per-sample code works on borrowed views (fahvctl.sim.borrow: the same memory,
-    # without per-sample reference counting); the caller owns the buffers.
+    # without per-sample reference counting); the owners stay alive until keep_alive below.
     bx, bz, bw, by, bdz, bout = borrow(x), borrow(z), borrow(w), borrow(y), borrow(dz), borrow(out)
     buapp, bmem, bwork, bwwork = borrow(uapp), borrow(memory), borrow(work), borrow(wwork)
     br, bcount, bpp, bcp, brp = borrow(r), borrow(counters), borrow(pp), borrow(cp), borrow(rp)
@@ -511,7 +499,8 @@ def _loop_py(
         if stop:
             break
         k += 1
-    return bcount[0], bcount[1], k
+    keep_alive((x, z, w, y, dz, out, uapp, memory, work, wwork, r, counters))
+    return counters[0], counters[1], k
 
 
 class _FunctionAddress(types.WrapperAddressProtocol):
@@ -545,6 +534,7 @@ def _python_loop():
         **_loop_py.__globals__,
         "_after_update": step,
         "borrow": lambda arr: arr,
+        "keep_alive": len,
     }
     return pytypes.FunctionType(_loop_py.__code__, namespace, "_loop_python")
 
@@ -785,7 +775,9 @@ def simulate(
         np.array(controller.params),
         np.array(reference.params),
         actuator.table(),
-        _loop_buffers(x0, controller.z0, reference.w0, nd),
+        x0,
+        np.array(controller.z0),
+        np.array(reference.w0),
         float(t0),
         float(sample_time),
         n_samples,

@@ -2,8 +2,8 @@
 
 Each loop calls one piece ``n`` times on borrowed buffers (:mod:`fahvctl.sim.borrow`), as the
 engine's sample function does, and varies one input slightly per call so the work is not
-hoisted out of the loop. The pieces are the engine's own functions (the controller's update
-through a function pointer, the reference's output and RK4 step through function pointers, ``actuate`` and
+hoisted out of the loop. The pieces are the engine's own functions (the controller's update,
+and the reference's output and RK4 step, through function pointers; ``actuate`` and
 ``apply_virtual_fault``, ``_check_sample``, ``_update_extremes``, ``_record_sample``).
 """
 

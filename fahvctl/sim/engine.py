@@ -4,7 +4,9 @@ At each sample instant ``t_k = t0 + k T`` the engine
 
 0. measures the plant through the sensor block, ``sense(k, x_k, table, memory, y_k)``
    (:mod:`fahvctl.sim.sensors`: delay, sample-and-hold, bias, noise, quantization; NaN for
-   an unmeasured state); the controller sees ``y_k``, never ``x_k``;
+   an unmeasured state); the controller sees ``y_k``, never ``x_k`` (with ideal sensors
+   ``y_k`` is ``x_k`` exactly, so the controller is handed the plant state's buffer, read
+   only, instead of a copy);
 1. samples the reference, ``ref_output(t_k, w_k, p_r, r_k)``, into a buffer the engine owns;
 2. calls the controller once, ``update(t_k, z_k, y_k, r_k, params, dz, out)``, into buffers
    the engine owns; ``u_cmd = out[:2]``;
@@ -15,16 +17,19 @@ At each sample instant ``t_k = t0 + k T`` the engine
    implementation);
 5. integrates the plant ``x`` (:func:`fahvctl.model.physics.rhs_into`, the same compiled physics as
    the python-control wrapper) and the reference state ``w`` over ``[t_k, t_k + T]`` with
-   ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold).
+   ``substeps`` fixed-step RK4 steps, ``u_applied`` held (zero-order hold); the reference
+   advances by one call of its compiled step per RK4 step, ``ref_step(t, h, w, p_r, work)``
+   (:func:`fahvctl.sim.references.reference_step`, generated from its ``deriv``).
 
 Steps 3 to 5 are one compiled function, ``_after_update``: ``_output_sample`` (step 3:
 ``actuate``, ``_check_sample``, ``_update_extremes``, ``_record_sample``) then
 ``_advance_sample`` (steps 4 and 5, ``_rk4_plant_and_reference``); the batch path
 (:mod:`fahvctl.sim.batch`) calls the two halves itself and folds its metrics in between. The
 compiled loop is one numba function compiled with an explicit signature and the on-disk cache, with
-``_after_update`` inlined; the controller and reference functions enter it as first-class
-function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`), so a new controller
-does not recompile the engine. A plain-Python controller runs in the same loop at Python
+``_after_update`` inlined; the controller's update and the reference's output and step enter it
+as first-class function values (:data:`fahvctl.sim.controllers.UPDATE_FUNCTION_TYPE`,
+:data:`fahvctl.sim.references.STEP_FUNCTION_TYPE`), so a new controller or reference does
+not recompile the engine. A plain-Python controller runs in the same loop at Python
 level, which calls the same ``_after_update`` at each sample, so both give identical results
 for the same law. The loop works on borrowed views of its buffers (:mod:`fahvctl.sim.borrow`:
 no reference counting per sample), allocates nothing per sample and releases the GIL, so
@@ -55,6 +60,7 @@ from fahvctl.jitcache import compile_fresh
 from fahvctl.model import _iolin_generated, layout, physics
 from fahvctl.model import signals as model_signals
 from fahvctl.model.parameters import VehicleParameters, resolve_parameters
+from fahvctl.model.physics import N_STATES as _N_STATES
 from fahvctl.model.signals import X_ALPHA, X_H, X_V
 from fahvctl.sim import actuators as _actuators_module
 from fahvctl.sim import sensors as _sensors_module
@@ -69,7 +75,12 @@ from fahvctl.sim.actuators import (
 )
 from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
-from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, REFERENCE_SIGNATURE, Reference
+from fahvctl.sim.references import (
+    REFERENCE_FUNCTION_TYPE,
+    STEP_FUNCTION_TYPE,
+    STEP_SIGNATURE,
+    Reference,
+)
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
 from fahvctl.sim.sensors import COL_ALL_EXACT, Sensors, ideal_sensors, memory_shape, sense
 from fahvctl.sim.signals import (
@@ -136,16 +147,21 @@ def _check_sample(x, z, out, r, pp):
     # Fast path: v - v is exactly 0 for every finite v and NaN for inf or NaN, so one sum
     # (branch-free, no overflow) says whether everything is finite; only when it is not do
     # the ordered checks below run, so the status is the same as checking one by one.
-    acc = 0.0
-    for i in range(x.size):
-        acc += x[i] - x[i]
+    # The state and the reference have sizes known when compiling (unrolled); each sum has
+    # its own accumulator (all terms are 0 or NaN, so the order of the sums cannot change
+    # the outcome).
+    acc_x = 0.0
+    for i in range(_N_STATES):
+        acc_x += x[i] - x[i]
+    acc_z = 0.0
     for i in range(z.size):
-        acc += z[i] - z[i]
+        acc_z += z[i] - z[i]
     for i in range(out.size):
-        acc += out[i] - out[i]
-    for i in range(r.size):
-        acc += r[i] - r[i]
-    if acc == 0.0:
+        acc_z += out[i] - out[i]
+    acc_r = 0.0
+    for i in range(N_REFERENCES):
+        acc_r += r[i] - r[i]
+    if acc_x + acc_z + acc_r == 0.0:
         if x[X_ALPHA] < pp[layout.ALPHA_MIN] or x[X_ALPHA] > pp[layout.ALPHA_MAX]:
             return STATUS_ALPHA_RANGE
         if x[X_V] < pp[layout.V_MIN] or x[X_V] > pp[layout.V_MAX]:
@@ -202,13 +218,13 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
     """Write one sample into row ``n_rec`` of the record tuple."""
     t_rec, x_rec, z_rec, w_rec, r_rec, ucmd_rec, uapp_rec, diag_rec = record
     t_rec[n_rec] = t
-    for i in range(x.size):
+    for i in range(_N_STATES):
         x_rec[n_rec, i] = x[i]
     for i in range(z.size):
         z_rec[n_rec, i] = z[i]
     for i in range(w.size):
         w_rec[n_rec, i] = w[i]
-    for i in range(r.size):
+    for i in range(N_REFERENCES):
         r_rec[n_rec, i] = r[i]
     for i in range(N_COMMANDS):
         ucmd_rec[n_rec, i] = ucmd[i]
@@ -218,54 +234,37 @@ def _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record):
 
 
 @njit(**_INLINE)
-def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv):
+def _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_step):
     """Advance the plant ``x`` and the reference state ``w`` over ``[t, t + T]`` by
-    ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 and ``wwork`` rows
-    0-4 are scratch.
+    ``substeps`` RK4 steps, the input ``uapp`` held. ``work`` rows 1-5 are scratch; ``wwork``
+    (5 rows) is the reference step's scratch.
 
-    The four stages are one loop with one call of the plant: LLVM inlines the physics once
-    instead of four times, which cuts the loop's first compile (the arithmetic, and its order,
-    is that of the four stages written out)."""
-    nx = x.size
-    nw = w.size
+    The plant's four stages are one loop with one call of the plant: LLVM inlines the physics
+    once instead of four times, which cuts the loop's first compile (the arithmetic, and its
+    order, is that of the four stages written out). The reference advances by one call of its
+    compiled step per RK4 step (:func:`fahvctl.sim.references.rk4_step`, its ``deriv``
+    inlined; the same stages, times and weights as the plant's)."""
+    nx = _N_STATES  # x.size, known when compiling: the loops over the state are unrolled
     xs = work[5]
-    ws = wwork[4]
     h = T / substeps
     half = 0.5 * h
     for s in range(substeps):
         ts = t + s * h
-        for i in range(nx):
-            xs[i] = x[i]
-        for i in range(nw):
-            ws[i] = w[i]
+        ref_step(ts, h, w, rp, wwork)
         for stage in range(4):
             k = work[1 + stage]
-            q = wwork[stage]
-            physics.rhs_into(xs, uapp, pp, k)
-            if stage == 0:
-                ref_deriv(ts, ws, rp, q)
-            elif stage == 3:
-                ref_deriv(ts + h, ws, rp, q)
-            else:
-                ref_deriv(ts + 0.5 * h, ws, rp, q)
+            # the first stage reads x itself (no copy into xs: the same values)
+            physics.rhs_into(x if stage == 0 else xs, uapp, pp, k)
             if stage < 3:
                 c = h if stage == 2 else half
                 for i in range(nx):
                     xs[i] = x[i] + c * k[i]
-                for i in range(nw):
-                    ws[i] = w[i] + c * q[i]
         k1 = work[1]
         k2 = work[2]
         k3 = work[3]
         k4 = work[4]
-        q1 = wwork[0]
-        q2 = wwork[1]
-        q3 = wwork[2]
-        q4 = wwork[3]
         for i in range(nx):
             x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        for i in range(nw):
-            w[i] += h / 6.0 * (q1[i] + 2.0 * q2[i] + 2.0 * q3[i] + q4[i])
 
 
 _AFTER_UPDATE_SIGNATURE = types.boolean(
@@ -285,7 +284,7 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
     _MAT,  # actuator memory
     _MAT,  # work rows, plant-sized
     _MAT,  # work rows, reference-sized
-    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    STEP_FUNCTION_TYPE,  # reference RK4 step
     _VEC,  # pp
     _VEC,  # rp
     _MAT,  # actuator table
@@ -324,17 +323,16 @@ def _output_sample(
     the run stops at this sample. The batch path (:mod:`fahvctl.sim.batch`) folds its
     per-run metrics between this and :func:`_advance_sample`.
     """
-    ucmd = work[0]
-    ucmd[OUT_PHI_C_CMD] = out[OUT_PHI_C_CMD]
-    ucmd[OUT_DELTA_E_CMD] = out[OUT_DELTA_E_CMD]
-    actuate(act_table, memory, ucmd, t, T, uapp, act_stats)
+    # the commands are out[:2] (OUT_PHI_C_CMD, OUT_DELTA_E_CMD): actuate and the record
+    # read them there, without a copy
+    actuate(act_table, memory, out, t, T, uapp, act_stats)
     apply_virtual_fault(act_table, t, x, pp, uapp)
     status = _check_sample(x, z, out, r, pp)
     _update_extremes(k, x, r, out, extremes)
     stop = status != STATUS_OK or k == n_samples
     n_rec = int(counters[1])
     if k % record_every == 0 or stop:
-        _record_sample(n_rec, t, x, z, w, r, ucmd, uapp, out, record)
+        _record_sample(n_rec, t, x, z, w, r, out, uapp, out, record)
         n_rec += 1
     counters[0] = status
     counters[1] = n_rec
@@ -342,12 +340,12 @@ def _output_sample(
 
 
 @njit(**_INLINE)
-def _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp):
+def _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_step, pp, rp):
     """Steps 4 and 5 of a sample: the controller's forward-Euler step, then the plant and
     reference RK4 substeps with ``uapp`` held."""
     for i in range(z.size):
         z[i] += T * dz[i]
-    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_deriv)
+    _rk4_plant_and_reference(t, T, substeps, x, w, uapp, pp, rp, work, wwork, ref_step)
 
 
 # Inlined into the compiled loop (numba IR inlining, so the per-sample code is one function);
@@ -371,7 +369,7 @@ def _after_update(
     memory,
     work,
     wwork,
-    ref_deriv,
+    ref_step,
     pp,
     rp,
     act_table,
@@ -393,13 +391,13 @@ def _after_update(
         record, act_stats, extremes, counters,
     ):  # fmt: skip
         return True
-    _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_deriv, pp, rp)
+    _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_step, pp, rp)
     return False
 
 
 _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     UPDATE_FUNCTION_TYPE,  # controller update
-    REFERENCE_FUNCTION_TYPE,  # reference deriv
+    STEP_FUNCTION_TYPE,  # reference RK4 step
     REFERENCE_FUNCTION_TYPE,  # reference output
     _VEC,  # plant parameter vector
     _VEC,  # controller parameters
@@ -431,7 +429,7 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
 
 def _loop_py(
     ctrl_update,
-    ref_deriv,
+    ref_step,
     ref_output,
     pp,
     cp,
@@ -480,6 +478,7 @@ def _loop_py(
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
     bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
     ideal = sensor_table[0, COL_ALL_EXACT] != 0.0
+    bmeas = bx if ideal else by  # what the controller reads as y
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -487,17 +486,15 @@ def _loop_py(
     k = 0
     while True:
         t = t0 + k * T
-        # the controller sees only the sensors' y (ideal sensors: an exact copy of x)
-        if ideal:
-            for i in range(bx.size):
-                by[i] = bx[i]
-        else:
+        # the controller sees only the sensors' y; ideal sensors measure x exactly, so it
+        # reads x itself (the same values as a copy, without the 13 stores per sample)
+        if not ideal:
             sense(k, bx, bstab, bsmem, by)
         ref_output(t, bw, brp, br)
-        ctrl_update(t, bz, by, br, bcp, bdz, bout)
+        ctrl_update(t, bz, bmeas, br, bcp, bdz, bout)
         stop = _after_update(
             k, n_samples, t, T, substeps, record_every, bx, bz, bw, br, bdz, bout, buapp, bmem,
-            bwork, bwwork, ref_deriv, bpp, brp, btab, record, bstats, bext, bcount,
+            bwork, bwwork, ref_step, bpp, brp, btab, record, bstats, bext, bcount,
         )  # fmt: skip
         if stop:
             break
@@ -763,16 +760,16 @@ def simulate(
     # a compiled update runs in the compiled loop; a plain-Python one in the same loop body
     # at Python level (its per-sample work after the update is the same compiled function)
     if controller.compiled:
-        loop, ref_deriv = _loop, reference.deriv
+        loop, ref_step = _loop, reference.step
     else:
-        loop, ref_deriv = _python_loop_once(), _resolved(reference.deriv, REFERENCE_SIGNATURE)
+        loop, ref_step = _python_loop_once(), _resolved(reference.step, STEP_SIGNATURE)
     pp = np.array(p.vector)
     if plant is not None:  # the same loop code with another plant (fahvctl.sim.truth)
         loop, pp = plant.loop(controller.compiled), np.concatenate([pp, plant.vector])
     started = _time.perf_counter()
     status, n, k_stop = loop(
         controller.update,
-        ref_deriv,
+        ref_step,
         reference.output,
         pp,
         np.array(controller.params),

@@ -410,3 +410,20 @@ def test_cli_simulate_option_reaches_the_factory_and_is_recorded(tmp_path, capsy
     assert "no_such_option" in capsys.readouterr().err
     assert main([*argv, "--option", "theta_projection"]) == 2
     assert "KEY=VALUE" in capsys.readouterr().err
+
+
+def _writes_y_py(t, z, y, r, p, dz, out):
+    out[0] = p[0]
+    out[1] = p[1]
+    y[0] = 0.0  # not allowed: y is the measurement, read only
+
+
+def test_a_python_controller_cannot_write_the_plant_state_through_y(tp, maneuver):
+    # under ideal sensors the loop hands the controller the state's own buffer; at Python
+    # level it is a read-only view, so the write fails instead of zeroing V
+    ctrl = Controller(
+        name="writes-y", update=_writes_y_py, params=list(tp.inputs), z0=[], state_names=()
+    )
+    assert not ctrl.compiled
+    with pytest.raises(ValueError, match="read-only"):
+        simulate(tp.params, ctrl, maneuver, x0=tp, t_final=0.01)

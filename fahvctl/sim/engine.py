@@ -478,7 +478,9 @@ def _loop_py(
     btab, bstats, bext = borrow(act_table), borrow(act_stats), borrow(extremes)
     bstab, bsmem = borrow(sensor_table), borrow(sensor_memory)
     ideal = sensor_table[0, COL_ALL_EXACT] != 0.0
-    bmeas = bx if ideal else by  # what the controller reads as y
+    # what the controller reads as y: under ideal sensors x itself (read only: at Python
+    # level a read-only view, so a controller that writes into y cannot change the plant)
+    bmeas = measured_view(bx) if ideal else by
     record = (
         borrow(t_rec), borrow(x_rec), borrow(z_rec), borrow(w_rec), borrow(r_rec),
         borrow(ucmd_rec), borrow(uapp_rec), borrow(diag_rec),
@@ -503,6 +505,20 @@ def _loop_py(
     return counters[0], counters[1], k
 
 
+@njit(cache=True, inline="always")
+def measured_view(x):
+    """The plant state as the controller's ``y`` under ideal sensors: ``x`` itself in the
+    compiled loop (numba cannot mark it read only); at Python level
+    :func:`_read_only_view`."""
+    return x
+
+
+def _read_only_view(x):
+    view = x.view()
+    view.flags.writeable = False
+    return view
+
+
 class _FunctionAddress(types.WrapperAddressProtocol):
     """A compiled function's address, resolved once: passing a dispatcher from Python to a
     first-class-function argument resolves it at every call (tens of microseconds), which
@@ -525,15 +541,24 @@ def _python_loop():
     """:func:`_loop_py` at Python level for plain-Python controllers: the same code object,
     with ``_after_update`` bound to the compiled function's direct entry point (which skips
     the dispatcher's per-call overload resolution, about half the cost of a call)."""
-    _after_update.compile(_AFTER_UPDATE_SIGNATURE)
+    # compiled on its own, with the same freshness guard as the loop (a cached copy would
+    # otherwise keep old physics when only physics.py changed)
+    after_update = compile_fresh(
+        lambda: njit(_AFTER_UPDATE_SIGNATURE, cache=True, error_model="numpy")(
+            _after_update.py_func
+        ),
+        "engine._after_update",
+        _CACHE_DEPENDENCIES,
+    )
     try:
-        step = _after_update.overloads[_AFTER_UPDATE_SIGNATURE.args].entry_point
+        step = after_update.overloads[_AFTER_UPDATE_SIGNATURE.args].entry_point
     except (AttributeError, KeyError):  # pragma: no cover - other numba versions
         return _loop_py
     namespace = {
         **_loop_py.__globals__,
         "_after_update": step,
         "borrow": lambda arr: arr,
+        "measured_view": _read_only_view,
         "keep_alive": len,
     }
     return pytypes.FunctionType(_loop_py.__code__, namespace, "_loop_python")

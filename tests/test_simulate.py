@@ -5,6 +5,7 @@ the exact zero-order-hold discretization of the linear engine dynamics, RK4's or
 explicit fault formulas.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -427,3 +428,40 @@ def test_a_python_controller_cannot_write_the_plant_state_through_y(tp, maneuver
     assert not ctrl.compiled
     with pytest.raises(ValueError, match="read-only"):
         simulate(tp.params, ctrl, maneuver, x0=tp, t_final=0.01)
+
+
+def _virtual_actuator(p, t_fault):
+    base = healthy_actuator(p)
+    fault = Fault(
+        kind="loss_of_effectiveness", t_fault=t_fault, effectiveness=0.6, location="virtual_input"
+    )
+    return Actuator(Phi_c=dataclasses.replace(base.Phi_c, fault=fault), delta_e=base.delta_e)
+
+
+def _probe_update_plain(t, z, y, r, p, dz, out):
+    _probe_update_py(t, z, y, r, p, dz, out)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_virtual_input_fault_in_the_loop_applies_b_inverse_e_b(tp, compiled):
+    # The engine calls the B^-1 E B u step through a function value compiled only for runs
+    # with a virtual-input fault; both loops (compiled, Python-level) must apply it: after
+    # the fault, B(x_k) u_applied = E B(x_k) u_commanded at every sample (oracle: io_chain).
+    from fahvctl.model.iolin import io_chain
+
+    ctrl = probe(tp, amplitude=0.02, omega=2.0)
+    if not compiled:
+        ctrl = dataclasses.replace(ctrl, update=_probe_update_plain)
+    act = _virtual_actuator(tp.params, t_fault=0.05)
+    ref = constant_reference(tp.velocity, tp.altitude)
+    res = simulate(tp.params, ctrl, ref, x0=tp, t_final=0.1, actuator=act, record_every=1)
+    assert res.success, res.message
+    E = np.diag([0.6, 1.0])
+    vector = np.array(tp.params.vector)
+    for k in np.flatnonzero(res.time >= 0.05)[::5]:
+        _, _, B = io_chain(res.states[k], vector)
+        np.testing.assert_allclose(
+            B @ res.inputs_applied[k], E @ B @ res.inputs_commanded[k], rtol=1e-12
+        )
+    before = res.time < 0.05
+    np.testing.assert_array_equal(res.inputs_applied[before], res.inputs_commanded[before])

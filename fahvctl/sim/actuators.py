@@ -31,12 +31,13 @@ state (:mod:`fahvctl.model.iolin`); the engine does this after :func:`actuate`
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from fahvctl.errors import InputError
 from fahvctl.model import physics
@@ -56,6 +57,10 @@ __all__ = [
     "loss_of_effectiveness",
     "actuate",
     "apply_virtual_fault",
+    "VIRTUAL_FAULT_SIGNATURE",
+    "VIRTUAL_FAULT_FUNCTION_TYPE",
+    "virtual_fault_function",
+    "apply_virtual_fault_with",
     "virtual_effectiveness",
     "actuator_system",
 ]
@@ -440,8 +445,7 @@ def apply_virtual_fault(table, t, x, p, u):
     _apply_virtual_fault_b(table, t, x, p, u)
 
 
-@njit(cache=True, error_model="numpy")
-def _apply_virtual_fault_b(table, t, x, p, u):
+def _apply_virtual_fault_b_py(table, t, x, p, u):
     """:func:`apply_virtual_fault` for a table with a virtual-input fault: ``B^-1 E B u``."""
     e = np.empty(2)
     if not virtual_effectiveness(table, t, e):
@@ -456,6 +460,71 @@ def _apply_virtual_fault_b(table, t, x, p, u):
     det = b11 * b22 - b12 * b21
     u[0] = (b22 * U1 - b12 * U2) / det
     u[1] = (-b21 * U1 + b11 * U2) / det
+
+
+_apply_virtual_fault_b = njit(cache=True, error_model="numpy")(_apply_virtual_fault_b_py)
+
+_MAT = types.float64[:, ::1]
+_VEC = types.float64[::1]
+VIRTUAL_FAULT_SIGNATURE = types.void(_MAT, types.float64, _VEC, _VEC, _VEC)
+"""numba signature of the virtual-input fault step ``f(table, t, x, p, u)`` the engine calls
+through a function value (:func:`virtual_fault_function`)."""
+
+VIRTUAL_FAULT_FUNCTION_TYPE = types.FunctionType(VIRTUAL_FAULT_SIGNATURE)
+"""First-class numba function type of the virtual-input fault step."""
+
+
+def _no_virtual_fault_py(table, t, x, p, u):
+    pass
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def apply_virtual_fault_with(step, table, t, x, p, u):
+    """:func:`apply_virtual_fault` with its ``B^-1 E B u`` part the function value ``step``
+    (:func:`virtual_fault_function`): the engine's form. A table without a virtual-input
+    fault costs two table reads and never calls ``step``."""
+    if table[0, COL_VIRTUAL] == 0.0 and table[1, COL_VIRTUAL] == 0.0:
+        return
+    step(table, t, x, p, u)
+
+
+@functools.cache
+def _virtual_fault_compiled(needed: bool):
+    from fahvctl.jitcache import compile_fresh
+    from fahvctl.model import _iolin_generated, layout
+    from fahvctl.model import signals as model_signals
+
+    if not needed:  # a no-op: the engine never calls it (the table has no virtual fault)
+        return njit(VIRTUAL_FAULT_SIGNATURE, cache=True)(_no_virtual_fault_py)
+    return compile_fresh(
+        lambda: njit(VIRTUAL_FAULT_SIGNATURE, cache=True, error_model="numpy")(
+            _apply_virtual_fault_b_py
+        ),
+        "actuators._apply_virtual_fault_b",
+        (__file__, _iolin_generated.__file__, layout.__file__, model_signals.__file__),
+    )
+
+
+def virtual_fault_function(table: np.ndarray):
+    """The compiled ``B^-1 E B u`` step for an actuator table, as the engine calls it.
+
+    The step evaluates the design model's input matrix (the generated input-output chain), a
+    large compile; it is compiled (or loaded from the cache) only when a table has a
+    virtual-input fault, so a run without one never pays for it. Otherwise a compiled
+    no-op is returned.
+
+    Parameters
+    ----------
+    table : ndarray, shape (2, N_COLUMNS) or (N, 2, N_COLUMNS)
+        An actuator table (:meth:`Actuator.table`), or a batch's tables.
+
+    Returns
+    -------
+    numba dispatcher
+        Compiled for :data:`VIRTUAL_FAULT_SIGNATURE`.
+    """
+    table = np.asarray(table)
+    return _virtual_fault_compiled(bool(np.any(table[..., COL_VIRTUAL] != 0.0)))
 
 
 def actuator_system(

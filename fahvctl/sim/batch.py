@@ -46,15 +46,24 @@ from fahvctl.sim.actuators import (
     FAULT_NONE,
     N_MEMORY,
     N_STATS,
+    VIRTUAL_FAULT_FUNCTION_TYPE,
     Actuator,
     healthy_actuator,
+    virtual_fault_function,
 )
 from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
 from fahvctl.sim.engine import EXTREME_NAMES, N_EXTREMES
 from fahvctl.sim.references import REFERENCE_FUNCTION_TYPE, STEP_FUNCTION_TYPE, Reference
 from fahvctl.sim.results import SimulationResult
-from fahvctl.sim.sensors import Sensors, ideal_sensors, memory_shape, sense
+from fahvctl.sim.sensors import (
+    COL_ALL_EXACT,
+    SENSE_FUNCTION_TYPE,
+    Sensors,
+    ideal_sensors,
+    memory_shape,
+    sense_function,
+)
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -288,6 +297,8 @@ _CHUNK_SIGNATURE = types.void(
     types.int64[:, ::1],  # [status, n_recorded, samples run] (out)
     _CUBE,  # sensor tables (fahvctl.sim.sensors.Sensors.table), one per run
     _IVEC,  # sensor memory columns per run (fahvctl.sim.sensors.memory_shape)
+    SENSE_FUNCTION_TYPE,  # the sensor step (fahvctl.sim.sensors.sense_function)
+    VIRTUAL_FAULT_FUNCTION_TYPE,  # B^-1 E B u (fahvctl.sim.actuators.virtual_fault_function)
 )
 
 
@@ -320,6 +331,8 @@ def _chunk_py(
     counts,
     sensor_tables,
     sensor_columns,
+    sense_step,
+    vfault,
 ):
     """Runs ``i0 .. i1 - 1``: the engine's loop (:func:`fahvctl.sim.engine._loop_py`) with
     the metrics folded in after each sample's outputs."""
@@ -374,6 +387,9 @@ def _chunk_py(
         run_acc[:] = 0.0
         bset = borrow(settings[run])
         bstab = borrow(sensor_tables[run])
+        # ideal sensors: the controller reads the state itself, as in simulate's loop
+        ideal = sensor_tables[run, 0, COL_ALL_EXACT] != 0.0
+        bmeas = bx if ideal else by
         n_sensor = sensor_tables.shape[1] * sensor_columns[run]
         sensor_flat[:n_sensor] = 0.0
         bsmem = borrow(
@@ -395,12 +411,13 @@ def _chunk_py(
         k = 0
         while True:
             t = t0 + k * T
-            sense(k, bx, bstab, bsmem, by)  # the controller sees only the sensors' y
+            if not ideal:  # the controller sees only the sensors' y
+                sense_step(k, bx, bstab, bsmem, by)
             ref_output(t, bw, brp, br)
-            ctrl_update(t, bz, by, br, bcp, bdz, bout)
+            ctrl_update(t, bz, bmeas, br, bcp, bdz, bout)
             stop = _engine._output_sample(
                 k, n_samples, t, T, every, bx, bz, bw, br, bout, buapp, bmem, bwork, bpp,
-                btab, record, bstats, bext, bcount,
+                btab, vfault, record, bstats, bext, bcount,
             )  # fmt: skip
             _fold_metrics(k, t, bx, br, buapp, bout, n_diag, bset, bacc)
             if stop:
@@ -1033,6 +1050,8 @@ def simulate_batch(
     z0 = np.array(controller.z0)
 
     chunk = _chunk_function()
+    sense_step = sense_function(sensor_tables)
+    vfault = virtual_fault_function(tables)
     workers = max(1, min(max_workers or os.cpu_count() or 1, n_runs))
     size = chunk_size or max(1, min(32, -(-n_runs // (8 * workers))))
     bounds = [(a, min(a + size, n_runs)) for a in range(0, n_runs, size)]
@@ -1042,7 +1061,7 @@ def simulate_batch(
             bound[0], bound[1], controller.update, reference.step, reference.output, pps, cp,
             rps, tables, x0s, z0, w0s, float(t0), float(sample_time), n_samples,
             int(substeps), int(record_every), nd, slots, hist, settings, accs, finals, stats,
-            extremes, counts, sensor_tables, sensor_columns,
+            extremes, counts, sensor_tables, sensor_columns, sense_step, vfault,
         )  # fmt: skip
         return bound[1] - bound[0]
 

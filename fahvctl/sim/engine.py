@@ -68,10 +68,13 @@ from fahvctl.sim import signals as sim_signals
 from fahvctl.sim.actuators import (
     N_MEMORY,
     N_STATS,
+    VIRTUAL_FAULT_FUNCTION_TYPE,
+    VIRTUAL_FAULT_SIGNATURE,
     Actuator,
     actuate,
-    apply_virtual_fault,
+    apply_virtual_fault_with,
     healthy_actuator,
+    virtual_fault_function,
 )
 from fahvctl.sim.borrow import borrow, keep_alive
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE, Controller
@@ -82,7 +85,14 @@ from fahvctl.sim.references import (
     Reference,
 )
 from fahvctl.sim.results import STATUS_MESSAGES, SimulationResult
-from fahvctl.sim.sensors import COL_ALL_EXACT, Sensors, ideal_sensors, memory_shape, sense
+from fahvctl.sim.sensors import (
+    COL_ALL_EXACT,
+    SENSE_FUNCTION_TYPE,
+    Sensors,
+    ideal_sensors,
+    memory_shape,
+    sense_function,
+)
 from fahvctl.sim.signals import (
     COMMAND_NAMES,
     N_COMMANDS,
@@ -288,6 +298,7 @@ _AFTER_UPDATE_SIGNATURE = types.boolean(
     _VEC,  # pp
     _VEC,  # rp
     _MAT,  # actuator table
+    VIRTUAL_FAULT_FUNCTION_TYPE,  # B^-1 E B u of a virtual-input fault
     _RECORD,  # the record (t, x, z, w, r, u_cmd, u_applied, diagnostics)
     _VEC,  # actuator statistics
     _VEC,  # extremes
@@ -312,6 +323,7 @@ def _output_sample(
     work,
     pp,
     act_table,
+    vfault,
     record,
     act_stats,
     extremes,
@@ -326,7 +338,7 @@ def _output_sample(
     # the commands are out[:2] (OUT_PHI_C_CMD, OUT_DELTA_E_CMD): actuate and the record
     # read them there, without a copy
     actuate(act_table, memory, out, t, T, uapp, act_stats)
-    apply_virtual_fault(act_table, t, x, pp, uapp)
+    apply_virtual_fault_with(vfault, act_table, t, x, pp, uapp)
     status = _check_sample(x, z, out, r, pp)
     _update_extremes(k, x, r, out, extremes)
     stop = status != STATUS_OK or k == n_samples
@@ -373,6 +385,7 @@ def _after_update(
     pp,
     rp,
     act_table,
+    vfault,
     record,
     act_stats,
     extremes,
@@ -388,7 +401,7 @@ def _after_update(
     """
     if _output_sample(
         k, n_samples, t, T, record_every, x, z, w, r, out, uapp, memory, work, pp, act_table,
-        record, act_stats, extremes, counters,
+        vfault, record, act_stats, extremes, counters,
     ):  # fmt: skip
         return True
     _advance_sample(t, T, substeps, x, z, w, dz, uapp, work, wwork, ref_step, pp, rp)
@@ -424,6 +437,8 @@ _LOOP_SIGNATURE = types.Tuple((_I8, _I8, _I8))(
     _VEC,  # extremes over every sample (out)
     _MAT,  # sensor table (fahvctl.sim.sensors.Sensors.table)
     _MAT,  # sensor state: held values and delay line (fahvctl.sim.sensors.memory_shape)
+    SENSE_FUNCTION_TYPE,  # the sensor step (fahvctl.sim.sensors.sense_function)
+    VIRTUAL_FAULT_FUNCTION_TYPE,  # B^-1 E B u (fahvctl.sim.actuators.virtual_fault_function)
 )
 
 
@@ -456,6 +471,8 @@ def _loop_py(
     extremes,
     sensor_table,
     sensor_memory,
+    sense_step,
+    vfault,
 ):
     """Run the closed loop; returns ``(status, n_recorded, k_stop)``."""
     x = x0.copy()
@@ -491,12 +508,12 @@ def _loop_py(
         # the controller sees only the sensors' y; ideal sensors measure x exactly, so it
         # reads x itself (the same values as a copy, without the 13 stores per sample)
         if not ideal:
-            sense(k, bx, bstab, bsmem, by)
+            sense_step(k, bx, bstab, bsmem, by)
         ref_output(t, bw, brp, br)
         ctrl_update(t, bz, bmeas, br, bcp, bdz, bout)
         stop = _after_update(
             k, n_samples, t, T, substeps, record_every, bx, bz, bw, br, bdz, bout, buapp, bmem,
-            bwork, bwwork, ref_step, bpp, brp, btab, record, bstats, bext, bcount,
+            bwork, bwwork, ref_step, bpp, brp, btab, vfault, record, bstats, bext, bcount,
         )  # fmt: skip
         if stop:
             break
@@ -788,6 +805,13 @@ def simulate(
         loop, ref_step = _loop, reference.step
     else:
         loop, ref_step = _python_loop_once(), _resolved(reference.step, STEP_SIGNATURE)
+    act_table = actuator.table()
+    # the sensor step and the virtual-input fault's B^-1 E B u are function values, compiled
+    # only for a run that uses them (ideal sensors and no virtual fault never call them)
+    sense_step = sense_function(sensor_table)
+    vfault = virtual_fault_function(act_table)
+    if not controller.compiled:  # resolved once, not at every Python-level call
+        vfault = _resolved(vfault, VIRTUAL_FAULT_SIGNATURE)
     pp = np.array(p.vector)
     if plant is not None:  # the same loop code with another plant (fahvctl.sim.truth)
         loop, pp = plant.loop(controller.compiled), np.concatenate([pp, plant.vector])
@@ -799,7 +823,7 @@ def simulate(
         pp,
         np.array(controller.params),
         np.array(reference.params),
-        actuator.table(),
+        act_table,
         x0,
         np.array(controller.z0),
         np.array(reference.w0),
@@ -821,6 +845,8 @@ def simulate(
         extremes,
         sensor_table,
         sensor_memory,
+        sense_step,
+        vfault,
     )
     status, n, k_stop = int(status), int(n), int(k_stop)
     wall = _time.perf_counter() - started

@@ -33,12 +33,13 @@ allocates once per run (:func:`memory_shape`).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from collections.abc import Mapping
 from types import MappingProxyType
 
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 from fahvctl.model import physics
 from fahvctl.sim.pickling import reduce_frozen as _reduce_frozen
@@ -53,6 +54,9 @@ __all__ = [
     "counter_normal",
     "memory_shape",
     "sense",
+    "SENSE_SIGNATURE",
+    "SENSE_FUNCTION_TYPE",
+    "sense_function",
     "PRESETS",
     "sensors_from_toml",
     "load_sensors",
@@ -175,6 +179,50 @@ def sense(k, x, table, memory, y):
                 value = quantum * math.floor(value / quantum + 0.5)
             memory[i, 0] = value
         y[i] = memory[i, 0]
+
+
+SENSE_SIGNATURE = types.void(
+    types.int64, types.float64[::1], types.float64[:, ::1], types.float64[:, ::1],
+    types.float64[::1],
+)  # fmt: skip
+"""numba signature of :func:`sense` as the engine calls it, through a function value
+(:func:`sense_function`)."""
+
+SENSE_FUNCTION_TYPE = types.FunctionType(SENSE_SIGNATURE)
+"""First-class numba function type of the sensor step."""
+
+
+def _no_sense_py(k, x, table, memory, y):
+    pass
+
+
+@functools.cache
+def _sense_compiled(needed: bool):
+    if not needed:  # a no-op: the engine never calls it (ideal sensors: y is x itself)
+        return njit(SENSE_SIGNATURE, cache=True)(_no_sense_py)
+    # everything sense calls is in this file, so numba's own cache check keeps it fresh
+    return njit(SENSE_SIGNATURE, cache=True, error_model="numpy")(sense.py_func)
+
+
+def sense_function(table: np.ndarray):
+    """The compiled sensor step for a sensor table, as the engine calls it.
+
+    Ideal sensors (every channel exact) never call it: the engine hands the controller the
+    state itself. For them a compiled no-op is returned, so the sensor block's code is
+    compiled (or loaded from the cache) only by a run that measures through it.
+
+    Parameters
+    ----------
+    table : ndarray, shape (13, N_COLUMNS) or (N, 13, N_COLUMNS)
+        :meth:`Sensors.table`, or a batch's tables.
+
+    Returns
+    -------
+    numba dispatcher
+        Compiled for :data:`SENSE_SIGNATURE`.
+    """
+    table = np.asarray(table)
+    return _sense_compiled(bool(np.any(table[..., 0, COL_ALL_EXACT] == 0.0)))
 
 
 def memory_shape(table: np.ndarray) -> tuple[int, int]:

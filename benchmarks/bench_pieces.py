@@ -15,6 +15,7 @@ import time
 import numpy as np
 from numba import njit, types
 
+from fahvctl.sim import actuators as A
 from fahvctl.sim import engine as E
 from fahvctl.sim.borrow import borrow
 from fahvctl.sim.controllers import UPDATE_FUNCTION_TYPE
@@ -64,8 +65,8 @@ def _actuator_loop(table, x0, pp, u0, n):
     for k in range(n):
         t = k * 1e-3
         u[1] = u0[1] + 1e-6 * (k & 7)
-        E.actuate(tab, memory, u, t, 1e-3, out, stats)
-        E.apply_virtual_fault(tab, t, x, bpp, out)
+        A.actuate(tab, memory, u, t, 1e-3, out, stats)
+        A.apply_virtual_fault(tab, t, x, bpp, out)  # the no-fault test, as in the loop
         acc += out[0]
     return acc
 

@@ -440,9 +440,9 @@ def apply_virtual_fault(table, t, x, p, u):
     u : ndarray, shape (2,)
         Inputs after saturation; overwritten.
     """
-    if table[0, COL_VIRTUAL] == 0.0 and table[1, COL_VIRTUAL] == 0.0:
-        return  # the common case: nothing to do, and nothing allocated per sample
-    _apply_virtual_fault_b(table, t, x, p, u)
+    # the engine's form with the B^-1 E B u step as a compiled callee (the no-fault test is
+    # written once, in apply_virtual_fault_with)
+    apply_virtual_fault_with(_apply_virtual_fault_b, table, t, x, p, u)
 
 
 def _apply_virtual_fault_b_py(table, t, x, p, u):
